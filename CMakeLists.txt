@@ -1,0 +1,106 @@
+cmake_minimum_required(VERSION 3.16)
+project(probeplace VERSION 0.1.0 LANGUAGES CXX)
+
+# Tests, examples and benchmarks default to ON only when probeplace is the top-level project,
+# so that add_subdirectory(probeplace) in an engine builds nothing but the INTERFACE targets.
+set(PROBEPLACE_IS_TOP OFF)
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(PROBEPLACE_IS_TOP ON)
+endif()
+option(PROBEPLACE_BUILD_TESTS "Build the probeplace test suite" ${PROBEPLACE_IS_TOP})
+option(PROBEPLACE_BUILD_EXAMPLES "Build the probeplace tool and examples" ${PROBEPLACE_IS_TOP})
+option(PROBEPLACE_BUILD_BENCHMARKS "Build the probeplace benchmarks" ${PROBEPLACE_IS_TOP})
+option(PROBEPLACE_WERROR "Treat warnings as errors in probeplace's own targets" OFF)
+option(PROBEPLACE_SANITIZE "Build probeplace's own targets with ASan and UBSan" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+include(ProbeplaceDependencies)
+
+# ---------------------------------------------------------------- library targets
+set(_pp_include "$<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>$<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>")
+
+add_library(probeplace_core INTERFACE)
+add_library(probeplace::core ALIAS probeplace_core)
+set_target_properties(probeplace_core PROPERTIES EXPORT_NAME core)
+target_include_directories(probeplace_core INTERFACE ${_pp_include})
+target_compile_features(probeplace_core INTERFACE cxx_std_17)
+target_link_libraries(probeplace_core INTERFACE glm::glm)
+
+# k-nearest connectivity (nanoflann) and the JSON formats (nlohmann-json) are light, but they are
+# still not GLM, so they live outside core.hpp in targets of their own.
+add_library(probeplace_knn INTERFACE)
+add_library(probeplace::knn ALIAS probeplace_knn)
+set_target_properties(probeplace_knn PROPERTIES EXPORT_NAME knn)
+target_link_libraries(probeplace_knn INTERFACE probeplace_core nanoflann::nanoflann)
+
+add_library(probeplace_io INTERFACE)
+add_library(probeplace::io ALIAS probeplace_io)
+set_target_properties(probeplace_io PROPERTIES EXPORT_NAME io)
+target_link_libraries(probeplace_io INTERFACE probeplace_core nlohmann_json::nlohmann_json)
+
+add_library(probeplace_scene INTERFACE)
+add_library(probeplace::scene ALIAS probeplace_scene)
+set_target_properties(probeplace_scene PROPERTIES EXPORT_NAME scene)
+target_link_libraries(probeplace_scene INTERFACE probeplace_core OpenMeshCore OpenMeshTools)
+
+add_library(probeplace_bake INTERFACE)
+add_library(probeplace::bake ALIAS probeplace_bake)
+set_target_properties(probeplace_bake PROPERTIES EXPORT_NAME bake)
+target_link_libraries(probeplace_bake INTERFACE probeplace_scene embree TBB::tbb)
+
+add_library(probeplace_vdb INTERFACE)
+add_library(probeplace::vdb ALIAS probeplace_vdb)
+set_target_properties(probeplace_vdb PROPERTIES EXPORT_NAME vdb)
+target_link_libraries(probeplace_vdb INTERFACE probeplace_core OpenVDB::openvdb)
+
+add_library(probeplace_all INTERFACE)
+add_library(probeplace::probeplace ALIAS probeplace_all)
+set_target_properties(probeplace_all PROPERTIES EXPORT_NAME probeplace)
+target_link_libraries(probeplace_all INTERFACE
+  probeplace_core probeplace_knn probeplace_io probeplace_scene probeplace_bake probeplace_vdb)
+
+# ---------------------------------------------------------------- install and package
+install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS probeplace_core probeplace_knn probeplace_io probeplace_scene probeplace_bake
+                probeplace_vdb probeplace_all
+        EXPORT probeplaceTargets)
+set(PROBEPLACE_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/probeplace)
+install(EXPORT probeplaceTargets NAMESPACE probeplace:: DESTINATION ${PROBEPLACE_CMAKE_DIR})
+configure_package_config_file(cmake/probeplaceConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/probeplaceConfig.cmake INSTALL_DESTINATION ${PROBEPLACE_CMAKE_DIR})
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/probeplaceConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion ARCH_INDEPENDENT)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/probeplaceConfig.cmake
+              ${CMAKE_CURRENT_BINARY_DIR}/probeplaceConfigVersion.cmake
+              cmake/ProbeplaceDependencies.cmake
+        DESTINATION ${PROBEPLACE_CMAKE_DIR})
+
+# ---------------------------------------------------------------- our own targets
+function(probeplace_own_target target)
+  target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
+  if(PROBEPLACE_WERROR)
+    target_compile_options(${target} PRIVATE -Werror)
+  endif()
+  if(PROBEPLACE_SANITIZE)
+    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer
+                                             -fno-sanitize-recover=undefined)
+    target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+  endif()
+endfunction()
+
+if(PROBEPLACE_BUILD_EXAMPLES OR PROBEPLACE_BUILD_TESTS)
+  add_subdirectory(examples)
+endif()
+if(PROBEPLACE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(PROBEPLACE_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()

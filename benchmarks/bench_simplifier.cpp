@@ -1,0 +1,158 @@
+// The simplifier. Run: probeplace_benchmarks --benchmark_filter=Simplify
+// Goals (issue 7):
+// - the prototype's office case (108 probes on 6x3x6, 128 EPs, chrominance, tolerance 3%):
+//   the prototype took 40.39 s; goal under 5 ms.
+// - queue against exhaustive, 500 probes / 2000 EPs down to 50%: goal ratio >= 1000.
+// - scale: 50x40x50 grid (1e5 probes), 2e5 EPs, SH3, Delaunay, down to 10%: goal under 30 s on
+//   2 cores; 1e6 probes / 2e6 EPs: under 5 minutes and 4 GB; time close to N log N.
+#include <benchmark/benchmark.h>
+
+#include <chrono>
+#include <fstream>
+#include <random>
+
+#include "probeplace/knn.hpp"
+
+using namespace probeplace;
+
+namespace {
+
+template <class E>
+struct Case {
+    std::vector<glm::vec3> probes, points;
+    std::vector<typename E::Coefficients> coefficients;
+};
+
+template <class E>
+Case<E> grid_case(int nx, int ny, int nz, std::size_t points, bool synthetic_projection = true) {
+    Case<E> c;
+    for (int i = 0; i < nx; ++i)
+        for (int j = 0; j < ny; ++j)
+            for (int k = 0; k < nz; ++k)
+                c.probes.push_back({0.02f + 0.96f * i / float(nx - 1), 0.02f + 0.96f * j / float(ny - 1), 0.02f + 0.96f * k / float(nz - 1)});
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> u(0.02f, 0.98f);
+    for (std::size_t e = 0; e < points; ++e) c.points.push_back({u(rng), u(rng), u(rng)});
+    for (const auto& p : c.probes) {
+        if (synthetic_projection) {
+            c.coefficients.push_back(synthetic_room<E>(glm::dvec3(p)));
+        } else {  // cheap analytic coefficients for very large sets
+            typename E::Coefficients x{};
+            for (int k = 0; k < E::kCount; ++k)
+                x[k] = glm::vec3(1.0f + 0.5f * std::sin(7.0f * p.x + k), 1.0f + 0.5f * std::cos(5.0f * p.y - k), 1.0f + 0.4f * std::sin(6.0f * p.z + 2 * k)) * (k == 0 ? 3.0f : 0.3f);
+            c.coefficients.push_back(x);
+        }
+    }
+    return c;
+}
+
+template <class E, class C>
+RemovalRecord run(const Case<E>& c, const MetricSettings& ms, const SimplifySettings& ss) {
+    C conn;
+    conn.build(c.probes.data(), c.probes.size());
+    conn.attach_points(c.points.data(), c.points.size());
+    const auto ref = interpolate_points<E>(conn, c.coefficients.data());
+    Metric<E> metric(ms);
+    metric.set_reference(ref.data(), ref.size());
+    Simplifier<E, C> s(conn, c.coefficients.data(), metric);
+    return s.run(ss);
+}
+
+std::size_t peak_rss() {
+    std::ifstream status("/proc/self/status");
+    std::string line;
+    while (std::getline(status, line))
+        if (line.rfind("VmHWM:", 0) == 0) return std::stoull(line.substr(6)) * 1024;
+    return 0;
+}
+
+void Simplify_Office(benchmark::State& state) {
+    const auto c = grid_case<SH3>(6, 3, 6, 128);
+    MetricSettings ms;
+    ms.weights = MetricWeights::chrominance_preset();
+    ms.directions = int(state.range(0));
+    SimplifySettings ss;  // tolerance 3%
+    std::size_t kept = 0;
+    double error = 0;
+    for (auto _ : state) {
+        const auto r = run<SH3, DelaunayConnectivity>(c, ms, ss);
+        kept = c.probes.size() - r.order.size();
+        error = r.error_after.empty() ? 0 : r.error_after.back();
+    }
+    state.counters["kept"] = double(kept);
+    state.counters["error_pct"] = error;
+    state.counters["prototype_s"] = 40.39;
+}
+
+void Simplify_QueueVsExhaustive(benchmark::State& state) {
+    const auto c = grid_case<SH2>(10, 5, 10, 2000);
+    MetricSettings ms;
+    ms.weights = MetricWeights::chrominance_preset();
+    SimplifySettings ss;
+    ss.target_fraction = 0.5;
+    ss.tolerance_percent = -1;
+    double queue_s = 0, exhaustive_s = 0;
+    bool same = false;
+    for (auto _ : state) {
+        const auto t0 = std::chrono::steady_clock::now();
+        const auto q = run<SH2, DelaunayConnectivity>(c, ms, ss);
+        const auto t1 = std::chrono::steady_clock::now();
+        DelaunayConnectivity dense;
+        dense.build(c.probes.data(), c.probes.size());
+        dense.attach_points(c.points.data(), c.points.size());
+        const auto ref = interpolate_points<SH2>(dense, c.coefficients.data());
+        Metric<SH2> metric(ms);
+        metric.set_reference(ref.data(), ref.size());
+        auto build = [&](const std::vector<std::uint32_t>& ids, DelaunayConnectivity& out) {
+            std::vector<glm::vec3> p;
+            for (auto i : ids) p.push_back(c.probes[i]);
+            DelaunayOptions o;
+            o.lattice = dense.triangulation().lattice();
+            out.build(p.data(), p.size(), o);
+            out.attach_points(c.points.data(), c.points.size());
+        };
+        const auto t2 = std::chrono::steady_clock::now();
+        const auto x = simplify_exhaustive<SH2, DelaunayConnectivity>(build, c.probes.size(), c.coefficients.data(), metric, ss);
+        const auto t3 = std::chrono::steady_clock::now();
+        queue_s = std::chrono::duration<double>(t1 - t0).count();
+        exhaustive_s = std::chrono::duration<double>(t3 - t2).count();
+        same = q.order == x.order;
+    }
+    state.counters["queue_s"] = queue_s;
+    state.counters["exhaustive_s"] = exhaustive_s;
+    state.counters["ratio"] = exhaustive_s / queue_s;
+    state.counters["same_order"] = same ? 1 : 0;
+}
+
+void Simplify_Scale(benchmark::State& state) {
+    // range(0): probes per side scale index; grid nx*ny*nz ~ N, EPs = 2N.
+    const int which = int(state.range(0));
+    const int dims[3][3] = {{25, 16, 25}, {50, 40, 50}, {100, 100, 100}};
+    const auto& d = dims[which];
+    const std::size_t n = std::size_t(d[0]) * d[1] * d[2];
+    const auto c = grid_case<SH3>(d[0], d[1], d[2], 2 * n, false);
+    MetricSettings ms;
+    SimplifySettings ss;
+    ss.target_fraction = 0.1;
+    ss.tolerance_percent = -1;
+    ss.threads = unsigned(state.range(1));
+    std::size_t removed = 0;
+    for (auto _ : state) removed = run<SH3, DelaunayConnectivity>(c, ms, ss).order.size();
+    state.counters["probes"] = double(n);
+    state.counters["removed"] = double(removed);
+    state.counters["peak_rss_MB"] = double(peak_rss()) / 1e6;
+}
+
+void smoke_Office(benchmark::State& state) {
+    const auto c = grid_case<SH2>(6, 3, 6, 128);
+    MetricSettings ms;
+    ms.weights = MetricWeights::chrominance_preset();
+    for (auto _ : state) benchmark::DoNotOptimize(run<SH2, DelaunayConnectivity>(c, ms, SimplifySettings{}).order.size());
+}
+
+}  // namespace
+
+BENCHMARK(Simplify_Office)->Arg(32)->Arg(0)->Unit(benchmark::kMillisecond);
+BENCHMARK(Simplify_QueueVsExhaustive)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(Simplify_Scale)->Args({0, 2})->Args({1, 2})->Args({2, 2})->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(smoke_Office)->Name("smoke/Simplify_Office")->Iterations(2);

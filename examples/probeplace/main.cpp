@@ -1,0 +1,509 @@
+// probeplace: the command-line tool. It only strings the library's stages together:
+//   probeplace simplify IN.json -o OUT.json [--report R.json] [options]
+//   probeplace evaluate PROBES.json --points P.json -o VALUES.json [options]
+//   probeplace error PROBES.json --reference DENSE.json [options]
+//   probeplace synth -o OUT.json [options]      (an analytic dense set, for demos and tests)
+// Every output is written through a temporary file and a rename: on failure nothing is left
+// behind and an older file stays untouched.
+#include <probeplace/core.hpp>
+#include <probeplace/io/probe_set.hpp>
+#include <probeplace/knn.hpp>
+
+#include <CLI/CLI.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <random>
+#include <string>
+#include <unistd.h>
+
+namespace pp = probeplace;
+using nlohmann::json;
+
+namespace {
+
+struct Options {
+    std::string input, output, report, validation, points, reference;
+    std::string criterion = "luminance", weights, quantity = "irradiance", directions = "32";
+    std::size_t target_count = 0;
+    double target_fraction = 0.0, tolerance = 3.0;
+    std::string connectivity = "delaunay", strategy = "queue", mode = "eager";
+    unsigned threads = 1;
+    // synth
+    std::string grid = "8,4,8", encoding = "sh3";
+    std::size_t point_count = 512;
+    std::uint64_t seed = 1;
+};
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+std::size_t peak_memory_bytes() {
+    std::ifstream status("/proc/self/status");
+    std::string line;
+    while (std::getline(status, line))
+        if (line.rfind("VmHWM:", 0) == 0) return std::stoull(line.substr(6)) * 1024;
+    return 0;
+}
+
+pp::MetricSettings metric_settings(const Options& o) {
+    pp::MetricSettings m;
+    if (!o.weights.empty()) {
+        double w[3];
+        if (std::sscanf(o.weights.c_str(), "%lf,%lf,%lf", &w[0], &w[1], &w[2]) != 3)
+            throw pp::InputError("--weights: expected wY,wCo,wCg, got \"" + o.weights + "\"");
+        m.weights = {w[0], w[1], w[2]};
+    } else if (o.criterion == "luminance") {
+        m.weights = pp::MetricWeights::luminance_preset();
+    } else if (o.criterion == "chrominance") {
+        m.weights = pp::MetricWeights::chrominance_preset();
+    } else {
+        throw pp::InputError("--criterion: expected luminance or chrominance, got \"" + o.criterion + "\"");
+    }
+    if (o.quantity == "irradiance") m.quantity = pp::Quantity::irradiance;
+    else if (o.quantity == "radiance") m.quantity = pp::Quantity::radiance;
+    else throw pp::InputError("--quantity: expected irradiance or radiance, got \"" + o.quantity + "\"");
+    if (o.directions == "average") {
+        m.directions = 0;
+    } else {
+        char* end = nullptr;
+        const long d = std::strtol(o.directions.c_str(), &end, 10);
+        if (*end != '\0' || d < 1 || d > pp::MetricSettings::kMaxDirections)
+            throw pp::InputError("--directions: expected 1..1024 or average, got \"" + o.directions + "\"");
+        m.directions = static_cast<int>(d);
+    }
+    return m;
+}
+
+/// A set of points with an optional reference: probeplace/points@1.
+struct PointSet {
+    std::vector<glm::vec3> points;
+    std::vector<float> reference;
+};
+PointSet read_points(const std::string& path, const std::string& encoding) {
+    const std::string text = pp::read_file(path);
+    json j;
+    try { j = json::parse(text); } catch (const json::parse_error& e) {
+        throw pp::InputError(path + ": not valid JSON: " + e.what());
+    }
+    pp::detail::JsonReader r{path};
+    if (!j.is_object()) r.fail("", "expected a JSON object");
+    if (j.value("format", "") == std::string(pp::kProbeSetFormat)) {  // a probe set's EPs
+        const pp::ProbeSet s = pp::parse_probe_set(text, path);
+        if (s.evaluation_points.empty()) r.fail("/evaluation_points", "missing or empty");
+        if (!s.reference.empty() && s.encoding != encoding)
+            r.fail("/encoding", "is \"" + s.encoding + "\" but the probes are \"" + encoding + "\"");
+        return {s.evaluation_points, s.reference};
+    }
+    if (j.value("format", "") != "probeplace/points@1")
+        r.fail("/format", "expected \"probeplace/points@1\" or \"probeplace/probes@1\"");
+    for (auto it = j.begin(); it != j.end(); ++it)
+        if (it.key() != "format" && it.key() != "points" && it.key() != "reference" && it.key() != "encoding")
+            r.fail("/" + it.key(), "unknown key \"" + it.key() + "\"");
+    PointSet p;
+    if (!j.contains("points")) r.fail("/points", "missing");
+    p.points = r.points(j["points"], "/points");
+    if (j.contains("reference")) {
+        if (j.value("encoding", "") != encoding)
+            r.fail("/encoding", "must be \"" + encoding + "\" when a reference is given");
+        p.reference = r.rows(j["reference"], "/reference", p.points.size(),
+                             static_cast<std::size_t>(3 * pp::coefficient_count(encoding)), "points", encoding);
+    }
+    return p;
+}
+
+template <class E>
+std::vector<typename E::Coefficients> unflatten(const std::vector<float>& flat) {
+    std::vector<typename E::Coefficients> out(flat.size() / (3 * E::kCount));
+    for (std::size_t i = 0; i < out.size(); ++i)
+        for (int k = 0; k < E::kCount; ++k)
+            out[i][k] = {flat[(i * E::kCount + k) * 3], flat[(i * E::kCount + k) * 3 + 1], flat[(i * E::kCount + k) * 3 + 2]};
+    return out;
+}
+template <class E>
+json coefficients_json(const typename E::Coefficients& c) {
+    json row = json::array();
+    for (int k = 0; k < E::kCount; ++k) { row.push_back(double(c[k].x)); row.push_back(double(c[k].y)); row.push_back(double(c[k].z)); }
+    return row;
+}
+
+/// Builds connectivity C over probes `ids` (ascending) with points attached.
+template <class C>
+struct Builder {
+    const std::vector<glm::vec3>* positions;
+    const std::vector<glm::vec3>* points;
+    double lattice = 0.0;
+    void operator()(const std::vector<std::uint32_t>& ids, C& out) const {
+        std::vector<glm::vec3> q;
+        q.reserve(ids.size());
+        for (const auto i : ids) q.push_back((*positions)[i]);
+        if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>) {
+            pp::DelaunayOptions o;
+            o.lattice = lattice;
+            out.build(q.data(), q.size(), o);
+        } else {
+            out.build(q.data(), q.size());
+        }
+        out.attach_points(points->data(), points->size());
+    }
+};
+
+class Progress {
+public:
+    explicit Progress(bool enabled) : enabled_(enabled && ::isatty(2)) {}
+    bool operator()(std::size_t removed, std::size_t left, double error) {
+        if (!enabled_) return true;
+        const auto now = std::chrono::steady_clock::now();
+        if (now - last_ < std::chrono::milliseconds(100)) return true;
+        last_ = now;
+        std::fprintf(stderr, "\rsimplify: %zu removed, %zu left, error %.3f%%   ", removed, left, error);
+        return true;
+    }
+    void done() { if (enabled_) std::fprintf(stderr, "\n"); }
+private:
+    bool enabled_;
+    std::chrono::steady_clock::time_point last_{};
+};
+
+template <class E, class C>
+int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
+    const auto t_setup = std::chrono::steady_clock::now();
+    const auto probes = unflatten<E>(in.coefficients);
+    if (in.evaluation_points.empty())
+        throw pp::InputError(o.input + ": /evaluation_points: missing or empty; the simplifier needs EPs");
+    const pp::MetricSettings ms = metric_settings(o);
+    Builder<C> builder{&in.positions, &in.evaluation_points, 0.0};
+    C connectivity;
+    std::vector<std::uint32_t> all(in.positions.size());
+    for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
+    try {
+        builder(all, connectivity);
+    } catch (const pp::InputError& e) {
+        throw pp::InputError(o.input + ": /positions: " + e.what());
+    }
+    if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>) builder.lattice = connectivity.triangulation().lattice();
+    std::vector<typename E::Coefficients> reference =
+        in.reference.empty() ? pp::interpolate_points<E>(connectivity, probes.data()) : unflatten<E>(in.reference);
+    pp::Metric<E> metric(ms);
+    metric.set_reference(reference.data(), reference.size());
+
+    // Validation EPs: measured, never optimised.
+    PointSet validation;
+    std::unique_ptr<pp::Metric<E>> validation_metric;
+    if (!o.validation.empty()) {
+        validation = read_points(o.validation, in.encoding);
+        C dense;
+        Builder<C>{&in.positions, &validation.points, builder.lattice}(all, dense);
+        const auto vref = validation.reference.empty() ? pp::interpolate_points<E>(dense, probes.data())
+                                                       : unflatten<E>(validation.reference);
+        validation_metric = std::make_unique<pp::Metric<E>>(ms);
+        validation_metric->set_reference(vref.data(), vref.size());
+    }
+    std::vector<std::uint8_t> pinned(in.positions.size(), 0);
+    for (const auto p : in.pinned) pinned[p] = 1;
+
+    pp::SimplifySettings ss;
+    ss.target_count = o.target_count;
+    ss.target_fraction = o.target_fraction;
+    ss.tolerance_percent = o.tolerance;
+    ss.mode = o.mode == "lazy" ? pp::QueueMode::lazy : pp::QueueMode::eager;
+    ss.threads = o.threads;
+    Progress progress(true);
+    ss.progress = [&](std::size_t r, std::size_t l, double e) { return progress(r, l, e); };
+    const double setup_seconds = seconds_since(t_setup);
+
+    const auto t_simplify = std::chrono::steady_clock::now();
+    pp::RemovalRecord record;
+    if (o.strategy == "exhaustive") {
+        record = pp::simplify_exhaustive<E, C>(builder, in.positions.size(), probes.data(), metric, ss, pinned.data());
+    } else {
+        pp::Simplifier<E, C> simplifier(connectivity, probes.data(), metric, pinned.data());
+        record = simplifier.run(ss);
+    }
+    progress.done();
+    const double simplify_seconds = seconds_since(t_simplify);
+
+    const auto t_write = std::chrono::steady_clock::now();
+    const std::vector<std::uint32_t> kept = pp::apply_prefix(record, record.order.size(), in.positions.size());
+    C final_connectivity;
+    builder(kept, final_connectivity);
+    std::vector<typename E::Coefficients> kept_probes;
+    for (const auto i : kept) kept_probes.push_back(probes[i]);
+    const double final_error = pp::global_error<E>(final_connectivity, kept_probes.data(), metric);
+    json validation_error = nullptr;
+    if (validation_metric) {
+        C v;
+        Builder<C>{&in.positions, &validation.points, builder.lattice}(kept, v);
+        validation_error = pp::global_error<E>(v, kept_probes.data(), *validation_metric);
+    }
+
+    pp::ProbeSet out;
+    out.encoding = in.encoding;
+    std::vector<std::uint32_t> new_index(in.positions.size(), pp::kNone);
+    for (std::uint32_t i = 0; i < kept.size(); ++i) {
+        new_index[kept[i]] = i;
+        out.positions.push_back(in.positions[kept[i]]);
+        out.coefficients.insert(out.coefficients.end(), in.coefficients.begin() + kept[i] * in.row(),
+                                in.coefficients.begin() + (kept[i] + 1) * in.row());
+        out.source_indices.push_back(in.source_indices.empty() ? kept[i] : in.source_indices[kept[i]]);
+    }
+    for (const auto p : in.pinned)
+        if (new_index[p] != pp::kNone) out.pinned.push_back(new_index[p]);
+    out.evaluation_points = in.evaluation_points;
+    out.reference = in.reference;
+    // The final connectivity was built over the kept probes only: its vertex ids are already
+    // the output indices.
+    if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>)
+        out.tetrahedra = final_connectivity.triangulation().tetrahedra();
+    const std::string summary_line =
+        "probeplace simplify: " + std::to_string(in.positions.size()) + " -> " + std::to_string(kept.size()) +
+        " probes, error " + std::to_string(final_error) + "% on " + std::to_string(in.evaluation_points.size()) +
+        " EPs, stop: " + pp::to_string(record.stop) + ", " + std::to_string(simplify_seconds) + " s";
+
+    json report;
+    report["format"] = "probeplace/report@1";
+    report["input"] = o.input;
+    report["input_probes"] = in.positions.size();
+    report["kept_probes"] = kept.size();
+    report["evaluation_points"] = in.evaluation_points.size();
+    report["validation_points"] = validation.points.size();
+    report["settings"] = {{"encoding", in.encoding}, {"criterion", o.weights.empty() ? o.criterion : "custom"},
+                          {"weights", {ms.weights.luminance, ms.weights.co, ms.weights.cg}},
+                          {"quantity", o.quantity}, {"directions", o.directions},
+                          {"epsilon", metric.epsilon()}, {"epsilon_fraction", ms.epsilon_fraction},
+                          {"target_count", o.target_count}, {"target_fraction", o.target_fraction},
+                          {"tolerance_percent", o.tolerance}, {"connectivity", o.connectivity},
+                          {"strategy", o.strategy}, {"mode", o.mode}, {"threads", o.threads},
+                          {"reference", in.reference.empty() ? "dense" : "given"},
+                          {"validation", o.validation}};
+    report["initial_error_percent"] = record.initial_error;
+    report["error_percent"] = final_error;
+    report["validation_error_percent"] = validation_error;
+    report["removal_order"] = record.order;
+    report["error_after_removal"] = record.error_after;
+    report["stop_reason"] = pp::to_string(record.stop);
+    report["cost_evaluations"] = record.cost_evaluations;
+    const double write_seconds = seconds_since(t_write);
+    report["timings_s"] = {{"read", read_seconds}, {"setup", setup_seconds}, {"simplify", simplify_seconds},
+                           {"finish", write_seconds}};
+    report["peak_memory_bytes"] = peak_memory_bytes();
+
+    // Serialise everything first, then write: a failure cannot leave one file without the other.
+    const std::string probes_text = pp::probe_set_json(out).dump() + "\n";
+    const std::string report_text = report.dump(2) + "\n";
+    pp::write_file_atomically(o.output, probes_text);
+    if (!o.report.empty()) pp::write_file_atomically(o.report, report_text);
+    std::printf("%s\n", summary_line.c_str());
+    return 0;
+}
+
+template <class E, class C>
+int evaluate(const Options& o, const pp::ProbeSet& in) {
+    const auto probes = unflatten<E>(in.coefficients);
+    const PointSet points = read_points(o.points, in.encoding);
+    C connectivity;
+    std::vector<std::uint32_t> all(in.positions.size());
+    for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
+    Builder<C>{&in.positions, &points.points, 0.0}(all, connectivity);
+    const pp::MetricSettings ms = metric_settings(o);
+    const std::vector<glm::dvec3> dirs = pp::fibonacci_directions(ms.directions > 0 ? std::size_t(ms.directions) : 0);
+    const auto values = pp::interpolate_points<E>(connectivity, probes.data());
+    json j;
+    j["format"] = "probeplace/values@1";
+    j["encoding"] = in.encoding;
+    j["points"] = pp::detail::points_json(points.points);
+    json d = json::array();
+    for (const auto& w : dirs) d.push_back({w.x, w.y, w.z});
+    j["directions"] = d;
+    json coeffs = json::array(), irr = json::array(), rad = json::array();
+    for (const auto& c : values) {
+        coeffs.push_back(coefficients_json<E>(c));
+        json ir = json::array(), ra = json::array();
+        for (const auto& w : dirs) {
+            const glm::vec3 e = pp::irradiance<E>(c, w), l = pp::radiance<E>(c, w);
+            ir.push_back({double(e.x), double(e.y), double(e.z)});
+            ra.push_back({double(l.x), double(l.y), double(l.z)});
+        }
+        irr.push_back(ir);
+        rad.push_back(ra);
+    }
+    j["coefficients"] = coeffs;
+    j["irradiance"] = irr;
+    j["radiance"] = rad;
+    pp::write_file_atomically(o.output, j.dump() + "\n");
+    std::printf("probeplace evaluate: %zu points, %zu directions -> %s\n", points.points.size(), dirs.size(), o.output.c_str());
+    return 0;
+}
+
+template <class E, class C>
+int error(const Options& o, const pp::ProbeSet& in) {
+    const pp::ProbeSet dense = pp::read_probe_set(o.reference);
+    if (dense.encoding != in.encoding)
+        throw pp::InputError(o.reference + ": /encoding: is \"" + dense.encoding + "\" but " + o.input + " is \"" + in.encoding + "\"");
+    if (dense.evaluation_points.empty())
+        throw pp::InputError(o.reference + ": /evaluation_points: missing or empty");
+    std::vector<std::uint32_t> all_dense(dense.positions.size()), all(in.positions.size());
+    for (std::uint32_t i = 0; i < all_dense.size(); ++i) all_dense[i] = i;
+    for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
+    std::vector<typename E::Coefficients> reference;
+    if (dense.reference.empty()) {
+        C d;
+        Builder<C>{&dense.positions, &dense.evaluation_points, 0.0}(all_dense, d);
+        const auto dp = unflatten<E>(dense.coefficients);
+        reference = pp::interpolate_points<E>(d, dp.data());
+    } else {
+        reference = unflatten<E>(dense.reference);
+    }
+    pp::Metric<E> metric(metric_settings(o));
+    metric.set_reference(reference.data(), reference.size());
+    C c;
+    Builder<C>{&in.positions, &dense.evaluation_points, 0.0}(all, c);
+    const auto probes = unflatten<E>(in.coefficients);
+    const double e = pp::global_error<E>(c, probes.data(), metric);
+    std::printf("error_percent %.9g\n", e);
+    return 0;
+}
+
+template <class E, class C>
+int dispatch_command(const std::string& command, const Options& o, const pp::ProbeSet& in, double read_seconds) {
+    if (command == "simplify") return simplify<E, C>(o, in, read_seconds);
+    if (command == "evaluate") return evaluate<E, C>(o, in);
+    return error<E, C>(o, in);
+}
+
+template <class E>
+int dispatch_connectivity(const std::string& command, const Options& o, const pp::ProbeSet& in, double t) {
+    if (o.connectivity == "delaunay") return dispatch_command<E, pp::DelaunayConnectivity>(command, o, in, t);
+    if (o.connectivity.rfind("knn:", 0) == 0) {
+        const std::string k = o.connectivity.substr(4);
+        if (k == "1") return dispatch_command<E, pp::KNearestConnectivity<1>>(command, o, in, t);
+        if (k == "2") return dispatch_command<E, pp::KNearestConnectivity<2>>(command, o, in, t);
+        if (k == "3") return dispatch_command<E, pp::KNearestConnectivity<3>>(command, o, in, t);
+        if (k == "4") return dispatch_command<E, pp::KNearestConnectivity<4>>(command, o, in, t);
+        if (k == "6") return dispatch_command<E, pp::KNearestConnectivity<6>>(command, o, in, t);
+        if (k == "8") return dispatch_command<E, pp::KNearestConnectivity<8>>(command, o, in, t);
+    }
+    throw pp::InputError("--connectivity: expected delaunay or knn:K with K in 1,2,3,4,6,8, got \"" + o.connectivity + "\"");
+}
+
+int run_on_probes(const std::string& command, const Options& o) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (o.input.size() >= 4 && o.input.compare(o.input.size() - 4, 4, ".vdb") == 0)
+        throw pp::InputError(o.input + ": .vdb probe fields need the OpenVDB layer, which this build does not have yet; use JSON");
+    if (o.output.size() >= 4 && o.output.compare(o.output.size() - 4, 4, ".vdb") == 0)
+        throw pp::InputError(o.output + ": .vdb output needs the OpenVDB layer, which this build does not have yet; use JSON");
+    if (o.strategy != "queue" && o.strategy != "exhaustive")
+        throw pp::InputError("--strategy: expected queue or exhaustive, got \"" + o.strategy + "\"");
+    if (o.mode != "eager" && o.mode != "lazy")
+        throw pp::InputError("--mode: expected eager or lazy, got \"" + o.mode + "\"");
+    const pp::ProbeSet in = pp::read_probe_set(o.input);
+    const double read_seconds = seconds_since(t0);
+    if (in.encoding == "sh2") return dispatch_connectivity<pp::SH2>(command, o, in, read_seconds);
+    if (in.encoding == "sh3") return dispatch_connectivity<pp::SH3>(command, o, in, read_seconds);
+    return dispatch_connectivity<pp::AmbientCube>(command, o, in, read_seconds);
+}
+
+template <class E>
+void synth_coefficients(const std::vector<glm::vec3>& positions, const glm::dvec3& size, std::vector<float>& out) {
+    for (const auto& p : positions) {
+        const auto c = pp::synthetic_room<E>(glm::dvec3(p), size);
+        for (int k = 0; k < E::kCount; ++k) { out.push_back(c[k].x); out.push_back(c[k].y); out.push_back(c[k].z); }
+    }
+}
+
+int synth(const Options& o) {
+    int n[3];
+    if (std::sscanf(o.grid.c_str(), "%d,%d,%d", &n[0], &n[1], &n[2]) != 3 || n[0] < 2 || n[1] < 2 || n[2] < 2)
+        throw pp::InputError("--grid: expected NX,NY,NZ with each >= 2, got \"" + o.grid + "\"");
+    if (pp::coefficient_count(o.encoding) == 0)
+        throw pp::InputError("--encoding: expected sh2, sh3 or ambient_cube, got \"" + o.encoding + "\"");
+    const glm::dvec3 size(1.0);
+    pp::ProbeSet s;
+    s.encoding = o.encoding;
+    for (int i = 0; i < n[0]; ++i)
+        for (int j = 0; j < n[1]; ++j)
+            for (int k = 0; k < n[2]; ++k)
+                s.positions.push_back(glm::vec3(0.05f + 0.9f * float(i) / float(n[0] - 1), 0.05f + 0.9f * float(j) / float(n[1] - 1),
+                                                0.05f + 0.9f * float(k) / float(n[2] - 1)));
+    std::mt19937_64 rng(o.seed);
+    for (std::size_t e = 0; e < o.point_count; ++e) {
+        glm::vec3 p;
+        for (int k = 0; k < 3; ++k) p[k] = 0.05f + 0.9f * float((rng() >> 11) * (1.0 / 9007199254740992.0));
+        s.evaluation_points.push_back(p);
+    }
+    if (o.encoding == "sh2") synth_coefficients<pp::SH2>(s.positions, size, s.coefficients);
+    else if (o.encoding == "sh3") synth_coefficients<pp::SH3>(s.positions, size, s.coefficients);
+    else synth_coefficients<pp::AmbientCube>(s.positions, size, s.coefficients);
+    pp::write_probe_set(o.output, s);
+    std::printf("probeplace synth: %zu probes (%dx%dx%d grid) and %zu EPs of the synthetic room, %s -> %s\n",
+                s.positions.size(), n[0], n[1], n[2], s.evaluation_points.size(), o.encoding.c_str(), o.output.c_str());
+    return 0;
+}
+
+void add_metric_options(CLI::App* c, Options& o) {
+    c->add_option("--criterion", o.criterion, "luminance or chrominance")->capture_default_str();
+    c->add_option("--weights", o.weights, "custom weights wY,wCo,wCg (overrides --criterion)");
+    c->add_option("--quantity", o.quantity, "irradiance or radiance")->capture_default_str();
+    c->add_option("--directions", o.directions, "sample directions N, or average")->capture_default_str();
+    c->add_option("--connectivity", o.connectivity, "delaunay or knn:K")->capture_default_str();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    CLI::App app{"probeplace: turns a dense baked light-probe set into the smallest set that keeps the lighting"};
+    app.require_subcommand(1);
+    Options o;
+    auto* simplify_cmd = app.add_subcommand("simplify", "remove probes while the EP error stays within tolerance");
+    simplify_cmd->add_option("input", o.input, "dense probe set (probeplace/probes@1 JSON)")->required();
+    simplify_cmd->add_option("-o,--output", o.output, "simplified probe set")->required();
+    simplify_cmd->add_option("--report", o.report, "report file (probeplace/report@1)");
+    add_metric_options(simplify_cmd, o);
+    auto* count = simplify_cmd->add_option("--target-count", o.target_count, "stop when this many probes remain");
+    simplify_cmd->add_option("--target-fraction", o.target_fraction, "stop at this fraction of the input")->excludes(count);
+    simplify_cmd->add_option("--tolerance", o.tolerance, "maximum error in percent (negative: none)")->capture_default_str();
+    simplify_cmd->add_option("--strategy", o.strategy, "queue or exhaustive")->capture_default_str();
+    simplify_cmd->add_option("--mode", o.mode, "eager or lazy")->capture_default_str();
+    simplify_cmd->add_option("--threads", o.threads, "worker threads")->capture_default_str()->check(CLI::Range(1u, 256u));
+    simplify_cmd->add_option("--validation", o.validation, "validation EPs (probeplace/points@1 or a probe set's EPs)");
+
+    auto* evaluate_cmd = app.add_subcommand("evaluate", "interpolate a probe set at points");
+    evaluate_cmd->add_option("probes", o.input, "probe set")->required();
+    evaluate_cmd->add_option("--points", o.points, "points (probeplace/points@1)")->required();
+    evaluate_cmd->add_option("-o,--output", o.output, "values file (probeplace/values@1)")->required();
+    add_metric_options(evaluate_cmd, o);
+
+    auto* error_cmd = app.add_subcommand("error", "global error of a probe set against a dense set's EPs");
+    error_cmd->add_option("probes", o.input, "probe set")->required();
+    error_cmd->add_option("--reference", o.reference, "dense probe set with evaluation_points")->required();
+    add_metric_options(error_cmd, o);
+
+    auto* synth_cmd = app.add_subcommand("synth", "write a dense probe set of the analytic synthetic room");
+    synth_cmd->add_option("-o,--output", o.output, "output probe set")->required();
+    synth_cmd->add_option("--grid", o.grid, "probe grid NX,NY,NZ")->capture_default_str();
+    synth_cmd->add_option("--points", o.point_count, "number of EPs")->capture_default_str();
+    synth_cmd->add_option("--encoding", o.encoding, "sh2, sh3 or ambient_cube")->capture_default_str();
+    synth_cmd->add_option("--seed", o.seed, "EP seed")->capture_default_str();
+
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::ParseError& e) {
+        return app.exit(e);
+    }
+    try {
+        if (synth_cmd->parsed()) return synth(o);
+        if (simplify_cmd->parsed()) return run_on_probes("simplify", o);
+        if (evaluate_cmd->parsed()) return run_on_probes("evaluate", o);
+        return run_on_probes("error", o);
+    } catch (const pp::Error& e) {
+        std::fprintf(stderr, "probeplace: error: %s\n", e.what());
+        return 2;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "probeplace: internal error: %s\n", e.what());
+        return 3;
+    }
+}

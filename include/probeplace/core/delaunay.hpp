@@ -1,0 +1,982 @@
+/// @file
+/// @brief Robust 3D Delaunay tetrahedralization with local vertex removal and trial removal
+/// (no modification), exact predicates and symbolic perturbation.
+///
+/// Written here because no permissively licensed library offers a Delaunay tetrahedralization
+/// with *trial* removal (CGAL has removal but is GPL; it is only a test oracle here).
+///
+/// ## Model
+/// - Vertices are the input points snapped to a lattice of step `lattice()` (a power of two,
+///   2^-40 of the largest coordinate magnitude, or given in the options). Snapping moves a
+///   point by at most lattice/2 and makes every coordinate difference exact in double, so the
+///   exact stage of the predicates never needs long expansions. Distinct inputs that snap to
+///   the same lattice point are reported as duplicates.
+/// - Degenerate inputs (the 8 cospherical corners of every grid cube, coplanar hull faces) are
+///   resolved by the symbolic perturbation of insphere_perturbed (lexicographic point order), so
+///   the triangulation is unique: it does not depend on insertion or removal order. No
+///   perturbation is applied to orient3d, so there are no flat tetrahedra.
+/// - The convex hull is closed with an infinite vertex kInfinite: every hull triangle has an
+///   "infinite" tetrahedron outside it. Tetrahedra are positive (orient3d > 0); an infinite
+///   tetrahedron is positive when its infinite vertex lies on the outer side of its hull face.
+/// - Tetrahedron t stores v[4] and n[4]; n[i] = (neighbour << 2) | j is the neighbour across the
+///   face opposite v[i], where j is the face's index in the neighbour.
+///
+/// ## Removal
+/// Removing v re-tetrahedralizes only its star (Devillers 2002): the Delaunay tetrahedralization
+/// of the link vertices is built in a scratch mesh with the same predicates, and the tetrahedra
+/// filling the hole are found by a flood fill from the star's boundary faces. The result equals
+/// the Delaunay tetrahedralization of the remaining points under the same perturbation.
+/// Extreme points (vertices of the hull that are not in the convex hull of the other points,
+/// e.g. the 8 corners of a box) cannot be removed: removing one would shrink the domain of
+/// interpolation. is_extreme() reports them; every other vertex, interior or on the hull, can be
+/// removed. Hence the geometric hull never changes, which keeps the outside rule below stable.
+///
+/// ## Location and the outside rule
+/// locate() walks from a hint tetrahedron with exact orientation tests. A point outside the hull
+/// is clamped to its nearest point on the hull (like Godot): it gets the barycentric weights of
+/// that point on the nearest hull triangle (on an edge or a vertex when that is nearest), and
+/// the finite tetrahedron behind that triangle. Weights are computed with the vertices in
+/// ascending index order, so equal configurations give bit-identical weights.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <string>
+#include <unordered_set>
+#include <utility>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+#include "probeplace/core/error.hpp"
+#include "probeplace/core/predicates.hpp"
+
+namespace probeplace {
+
+inline constexpr std::uint32_t kInfinite = 0xFFFFFFFFu;  ///< the infinite vertex
+inline constexpr std::uint32_t kNone = 0xFFFFFFFFu;      ///< no tetrahedron / no vertex
+
+/// Where a point lies in a tetrahedralization: a finite tetrahedron and barycentric weights.
+struct Location {
+    std::uint32_t tet = kNone;
+    std::uint32_t vertices[4] = {kNone, kNone, kNone, kNone};  ///< ascending vertex ids
+    double weights[4] = {0, 0, 0, 0};                          ///< aligned with vertices
+    bool clamped = false;  ///< the point was outside the hull and clamped onto it
+    std::uint32_t face[3] = {kNone, kNone, kNone};  ///< clamped: the hull triangle, ascending
+};
+
+namespace detail {
+
+/// Face i of a positive tetrahedron (v0..v3): these three vertices, in this order, have v_i on
+/// their positive side. For an infinite tetrahedron the same table gives its faces.
+inline constexpr int kFace[4][3] = {{1, 3, 2}, {0, 2, 3}, {0, 3, 1}, {0, 1, 2}};
+
+inline std::uint64_t splitmix64(std::uint64_t x) {
+    x += 0x9E3779B97F4A7C15ull;
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+    return x ^ (x >> 31);
+}
+
+/// 63-bit Hilbert key of 21-bit integer coordinates (Skilling 2004, "Programming the Hilbert
+/// curve").
+inline std::uint64_t hilbert_key(std::uint32_t x, std::uint32_t y, std::uint32_t z) {
+    const int bits = 21;
+    std::uint32_t X[3] = {x, y, z};
+    const std::uint32_t m = 1u << (bits - 1);
+    for (std::uint32_t q = m; q > 1; q >>= 1) {
+        const std::uint32_t p = q - 1;
+        for (int i = 0; i < 3; ++i) {
+            if (X[i] & q) {
+                X[0] ^= p;
+            } else {
+                const std::uint32_t t = (X[0] ^ X[i]) & p;
+                X[0] ^= t;
+                X[i] ^= t;
+            }
+        }
+    }
+    X[1] ^= X[0];
+    X[2] ^= X[1];
+    std::uint32_t t = 0;
+    for (std::uint32_t q = m; q > 1; q >>= 1)
+        if (X[2] & q) t ^= q - 1;
+    for (int i = 0; i < 3; ++i) X[i] ^= t;
+    std::uint64_t key = 0;
+    for (int b = bits - 1; b >= 0; --b)
+        for (int i = 0; i < 3; ++i) key = (key << 1) | ((X[i] >> b) & 1u);
+    return key;
+}
+
+/// Closed-containment barycentric weights of q in tetrahedron (a, b, c, d), computed in the given
+/// vertex order (callers pass ascending ids for reproducibility).
+inline void barycentric(const double* a, const double* b, const double* c, const double* d,
+                        const double* q, double* w) {
+    auto vol = [](const double* p0, const double* p1, const double* p2, const double* p3) {
+        const double u[3] = {p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]};
+        const double v[3] = {p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]};
+        const double x[3] = {p3[0] - p0[0], p3[1] - p0[1], p3[2] - p0[2]};
+        return u[0] * (v[1] * x[2] - v[2] * x[1]) - u[1] * (v[0] * x[2] - v[2] * x[0]) +
+               u[2] * (v[0] * x[1] - v[1] * x[0]);
+    };
+    const double total = vol(a, b, c, d);
+    w[0] = vol(q, b, c, d) / total;
+    w[1] = vol(a, q, c, d) / total;
+    w[2] = vol(a, b, q, d) / total;
+    w[3] = vol(a, b, c, q) / total;
+}
+
+/// Nearest point of triangle (a, b, c) to q, as barycentric weights w[3], plus its squared
+/// distance. Vertex and edge regions are recomputed from the vertex or edge alone (in the given
+/// order), so a point nearest to a shared edge gets the same weights from either triangle.
+inline double closest_on_triangle(const double* a, const double* b, const double* c,
+                                  const double* q, double* w) {
+    auto sub = [](const double* x, const double* y, double* r) {
+        r[0] = x[0] - y[0]; r[1] = x[1] - y[1]; r[2] = x[2] - y[2];
+    };
+    auto dot = [](const double* x, const double* y) { return x[0] * y[0] + x[1] * y[1] + x[2] * y[2]; };
+    double ab[3], ac[3], ap[3], bp[3], cp[3];
+    sub(b, a, ab); sub(c, a, ac); sub(q, a, ap); sub(q, b, bp); sub(q, c, cp);
+    const double d1 = dot(ab, ap), d2 = dot(ac, ap), d3 = dot(ab, bp), d4 = dot(ac, bp),
+                 d5 = dot(ab, cp), d6 = dot(ac, cp);
+    const double vc = d1 * d4 - d3 * d2, vb = d5 * d2 - d1 * d6, va = d3 * d6 - d5 * d4;
+    auto edge = [&](const double* p0, const double* p1, int i0, int i1) {
+        double e[3], f[3];
+        sub(p1, p0, e); sub(q, p0, f);
+        const double len = dot(e, e);
+        double t = len > 0 ? dot(f, e) / len : 0.0;
+        t = std::min(1.0, std::max(0.0, t));
+        w[0] = w[1] = w[2] = 0.0;
+        w[i0] = 1.0 - t;
+        w[i1] = t;
+    };
+    if (d1 <= 0 && d2 <= 0) { w[0] = 1; w[1] = w[2] = 0; }
+    else if (d3 >= 0 && d4 <= d3) { w[1] = 1; w[0] = w[2] = 0; }
+    else if (d6 >= 0 && d5 <= d6) { w[2] = 1; w[0] = w[1] = 0; }
+    else if (vc <= 0 && d1 >= 0 && d3 <= 0) edge(a, b, 0, 1);
+    else if (vb <= 0 && d2 >= 0 && d6 <= 0) edge(a, c, 0, 2);
+    else if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) edge(b, c, 1, 2);
+    else {
+        const double denom = 1.0 / (va + vb + vc);
+        w[1] = vb * denom;
+        w[2] = vc * denom;
+        w[0] = 1.0 - w[1] - w[2];
+    }
+    double r[3];
+    for (int k = 0; k < 3; ++k) r[k] = w[0] * a[k] + w[1] * b[k] + w[2] * c[k] - q[k];
+    return dot(r, r);
+}
+
+/// The tetrahedral mesh with incremental Bowyer-Watson insertion; shared by the main
+/// triangulation and by the scratch meshes of trial removal. Vertex ids index `xyz`.
+class TetMesh {
+public:
+    struct Tet {
+        std::uint32_t v[4];
+        std::uint32_t n[4];
+    };
+
+    const double* xyz = nullptr;
+    std::vector<Tet> tets;
+    std::vector<std::uint8_t> dead;
+    std::vector<std::uint32_t> free_list;
+    std::uint32_t last = 0;  // a live tetrahedron near the latest change, used as walk hint
+    std::uint64_t walk_counter = 0;
+
+    void clear(const double* coordinates) {
+        xyz = coordinates;
+        tets.clear();
+        dead.clear();
+        free_list.clear();
+        visit_.clear();
+        stamp_ = 0;
+        last = 0;
+    }
+    const double* p(std::uint32_t v) const { return xyz + 3 * static_cast<std::size_t>(v); }
+    static int infinite_index(const Tet& t) {
+        for (int i = 0; i < 4; ++i)
+            if (t.v[i] == kInfinite) return i;
+        return -1;
+    }
+    std::size_t live_count() const { return tets.size() - free_list.size(); }
+
+    std::uint32_t allocate() {
+        if (!free_list.empty()) {
+            const std::uint32_t t = free_list.back();
+            free_list.pop_back();
+            dead[t] = 0;
+            return t;
+        }
+        if (tets.size() >= (1u << 29)) throw Error("DelaunayTriangulation: more than 2^29 tetrahedra");
+        tets.push_back(Tet{});
+        dead.push_back(0);
+        visit_.push_back(0);
+        return static_cast<std::uint32_t>(tets.size() - 1);
+    }
+    void release(std::uint32_t t) {
+        dead[t] = 1;
+        free_list.push_back(t);
+    }
+
+    /// orient3d of face i of t against q (q on the positive side means "towards v_i").
+    int face_orient(const Tet& t, int i, const double* q) const {
+        return orient3d(p(t.v[kFace[i][0]]), p(t.v[kFace[i][1]]), p(t.v[kFace[i][2]]), q);
+    }
+
+    /// Starts the mesh with the positive tetrahedron (a, b, c, d) and its four infinite ones.
+    void init(std::uint32_t a, std::uint32_t b, std::uint32_t c, std::uint32_t d) {
+        if (orient3d(p(a), p(b), p(c), p(d)) < 0) std::swap(c, d);
+        const std::uint32_t f = allocate();
+        tets[f].v[0] = a; tets[f].v[1] = b; tets[f].v[2] = c; tets[f].v[3] = d;
+        std::uint32_t made[5] = {f, 0, 0, 0, 0};
+        for (int i = 0; i < 4; ++i) {
+            const std::uint32_t t = allocate();
+            const Tet& ft = tets[f];
+            // Reverse the face so that the infinite vertex is on its outer side.
+            tets[t].v[0] = ft.v[kFace[i][0]];
+            tets[t].v[1] = ft.v[kFace[i][2]];
+            tets[t].v[2] = ft.v[kFace[i][1]];
+            tets[t].v[3] = kInfinite;
+            made[i + 1] = t;
+        }
+        for (int x = 0; x < 5; ++x)
+            for (int i = 0; i < 4; ++i) {
+                std::uint32_t fx[3];
+                for (int k = 0; k < 3; ++k) fx[k] = tets[made[x]].v[kFace[i][k]];
+                std::sort(fx, fx + 3);
+                for (int y = 0; y < 5; ++y) {
+                    if (y == x) continue;
+                    for (int j = 0; j < 4; ++j) {
+                        std::uint32_t fy[3];
+                        for (int k = 0; k < 3; ++k) fy[k] = tets[made[y]].v[kFace[j][k]];
+                        std::sort(fy, fy + 3);
+                        if (fx[0] == fy[0] && fx[1] == fy[1] && fx[2] == fy[2])
+                            tets[made[x]].n[i] = (made[y] << 2) | static_cast<std::uint32_t>(j);
+                    }
+                }
+            }
+        last = f;
+    }
+
+    /// Visibility walk from `hint` to a tetrahedron containing q: a finite one (closed) or an
+    /// infinite one whose hull face has q strictly on its outer side.
+    std::uint32_t walk(const double* q, std::uint32_t hint) const {
+        std::uint32_t t = hint;
+        if (t >= tets.size() || dead[t]) t = last;
+        {
+            const int k = infinite_index(tets[t]);
+            if (k >= 0) t = tets[t].n[k] >> 2;
+        }
+        std::uint32_t previous = kNone;
+        // Face order rotates pseudo-randomly (avoids cycling on degenerate inputs) but is a
+        // function of q alone, so results never depend on addresses or history.
+        std::uint64_t bits[3];
+        std::memcpy(bits, q, sizeof bits);
+        std::uint64_t rotation = splitmix64(bits[0] ^ splitmix64(bits[1] ^ splitmix64(bits[2])));
+        const std::size_t limit = 8 * tets.size() + 64;
+        for (std::size_t step = 0; step < limit; ++step) {
+            const Tet& tt = tets[t];
+            if (infinite_index(tt) >= 0) return t;
+            const int start = static_cast<int>(rotation & 3u);
+            rotation = rotation * 6364136223846793005ull + 1442695040888963407ull;
+            bool moved = false;
+            for (int j = 0; j < 4; ++j) {
+                const int i = (start + j) & 3;
+                const std::uint32_t nb = tt.n[i] >> 2;
+                if (nb == previous) continue;
+                if (face_orient(tt, i, q) < 0) {
+                    previous = t;
+                    t = nb;
+                    moved = true;
+                    break;
+                }
+            }
+            if (!moved) return t;
+        }
+        throw Error("DelaunayTriangulation: point location walk did not terminate");
+    }
+
+    /// Whether tetrahedron t conflicts with q (q inside its perturbed circumsphere; for an
+    /// infinite one, q beyond its hull face, or on its plane and in conflict with the finite
+    /// neighbour).
+    bool in_conflict(std::uint32_t t, const double* q) const {
+        const Tet& tt = tets[t];
+        const int k = infinite_index(tt);
+        if (k < 0) return insphere_perturbed(p(tt.v[0]), p(tt.v[1]), p(tt.v[2]), p(tt.v[3]), q) > 0;
+        const int o = face_orient(tt, k, q);
+        if (o != 0) return o > 0;
+        const Tet& f = tets[tt.n[k] >> 2];
+        return insphere_perturbed(p(f.v[0]), p(f.v[1]), p(f.v[2]), p(f.v[3]), q) > 0;
+    }
+
+    /// Inserts vertex `id`; returns kNone on success or the id of an existing vertex at the same
+    /// position. When vertex_tet is given, it is updated for every vertex of the new tetrahedra.
+    std::uint32_t insert(std::uint32_t id, std::uint32_t hint, std::uint32_t* vertex_tet) {
+        const double* q = p(id);
+        const std::uint32_t start = walk(q, hint);
+        if (infinite_index(tets[start]) < 0)
+            for (int k = 0; k < 4; ++k) {
+                const double* x = p(tets[start].v[k]);
+                if (x[0] == q[0] && x[1] == q[1] && x[2] == q[2]) return tets[start].v[k];
+            }
+        stamp_ += 2;
+        if (stamp_ >= 0xFFFFFFF0u) {
+            std::fill(visit_.begin(), visit_.end(), 0u);
+            stamp_ = 2;
+        }
+        const std::uint32_t in = stamp_, out = stamp_ + 1;
+        conflict_.clear();
+        boundary_.clear();
+        stack_.clear();
+        stack_.push_back(start);
+        visit_[start] = in;
+        while (!stack_.empty()) {
+            const std::uint32_t c = stack_.back();
+            stack_.pop_back();
+            conflict_.push_back(c);
+            for (int i = 0; i < 4; ++i) {
+                const std::uint32_t nb = tets[c].n[i] >> 2;
+                if (visit_[nb] == in) continue;
+                if (visit_[nb] != out) {
+                    if (in_conflict(nb, q)) {
+                        visit_[nb] = in;
+                        stack_.push_back(nb);
+                        continue;
+                    }
+                    visit_[nb] = out;
+                }
+                boundary_.push_back((c << 2) | static_cast<std::uint32_t>(i));
+            }
+        }
+        // One new tetrahedron per boundary face: the conflict tetrahedron with v_i replaced by q.
+        created_.clear();
+        std::size_t capacity = 16;
+        while (capacity < boundary_.size() * 6) capacity <<= 1;
+        if (edge_keys_.size() < capacity) {
+            edge_keys_.assign(capacity, kEmptyKey);
+            edge_values_.assign(capacity, 0);
+        }
+        const std::size_t mask = capacity - 1;
+        for (const std::uint32_t b : boundary_) {
+            const std::uint32_t c = b >> 2;
+            const int i = static_cast<int>(b & 3u);
+            const std::uint32_t t = allocate();
+            Tet& nt = tets[t];
+            nt = tets[c];
+            nt.v[i] = id;
+            const std::uint32_t outer = nt.n[i];
+            tets[outer >> 2].n[outer & 3u] = (t << 2) | static_cast<std::uint32_t>(i);
+            created_.push_back((t << 2) | static_cast<std::uint32_t>(i));
+        }
+        for (const std::uint32_t ci : created_) {
+            const std::uint32_t t = ci >> 2;
+            const int i = static_cast<int>(ci & 3u);
+            for (int j = 0; j < 4; ++j) {
+                if (j == i) continue;
+                std::uint32_t e[2];
+                int m = 0;
+                for (int k = 0; k < 4; ++k)
+                    if (k != i && k != j) e[m++] = tets[t].v[k];
+                const std::uint64_t key = (static_cast<std::uint64_t>(std::min(e[0], e[1])) << 32) |
+                                          std::max(e[0], e[1]);
+                std::size_t h = static_cast<std::size_t>(splitmix64(key)) & mask;
+                while (edge_keys_[h] != kEmptyKey && edge_keys_[h] != key) h = (h + 1) & mask;
+                if (edge_keys_[h] == key) {
+                    const std::uint32_t other = edge_values_[h];
+                    tets[t].n[j] = other;
+                    tets[other >> 2].n[other & 3u] = (t << 2) | static_cast<std::uint32_t>(j);
+                    edge_keys_[h] = kTombKey;  // matched: each edge joins exactly two new tets
+                } else {
+                    edge_keys_[h] = key;
+                    edge_values_[h] = (t << 2) | static_cast<std::uint32_t>(j);
+                }
+            }
+        }
+        std::fill(edge_keys_.begin(), edge_keys_.begin() + static_cast<std::ptrdiff_t>(capacity), kEmptyKey);
+        for (const std::uint32_t c : conflict_) release(c);
+        if (vertex_tet)
+            for (const std::uint32_t ci : created_) {
+                const Tet& nt = tets[ci >> 2];
+                for (int k = 0; k < 4; ++k)
+                    if (nt.v[k] != kInfinite) vertex_tet[nt.v[k]] = ci >> 2;
+            }
+        last = created_.front() >> 2;
+        return kNone;
+    }
+
+    /// Chooses four non-coplanar vertices among ids (in order of preference) and starts the
+    /// mesh; returns false when all of them are coplanar.
+    bool init_from(const std::uint32_t* ids, std::size_t count, std::uint32_t* chosen) {
+        if (count < 4) return false;
+        const std::uint32_t a = ids[0], b = ids[1];
+        const double* pa = p(a);
+        const double* pb = p(b);
+        double best = -1.0;
+        std::size_t c_index = 2;
+        const double ab[3] = {pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]};
+        for (std::size_t i = 2; i < count; ++i) {
+            const double* pc = p(ids[i]);
+            const double ac[3] = {pc[0] - pa[0], pc[1] - pa[1], pc[2] - pa[2]};
+            const double cx = ab[1] * ac[2] - ab[2] * ac[1], cy = ab[2] * ac[0] - ab[0] * ac[2],
+                         cz = ab[0] * ac[1] - ab[1] * ac[0];
+            const double area = cx * cx + cy * cy + cz * cz;
+            if (area > best) { best = area; c_index = i; }
+        }
+        const std::uint32_t c = ids[c_index];
+        for (std::size_t i = 2; i < count; ++i) {
+            if (i == c_index) continue;
+            if (orient3d(pa, pb, p(c), p(ids[i])) != 0) {
+                init(a, b, c, ids[i]);
+                chosen[0] = a; chosen[1] = b; chosen[2] = c; chosen[3] = ids[i];
+                return true;
+            }
+        }
+        return false;
+    }
+
+private:
+    static constexpr std::uint64_t kEmptyKey = ~0ull;
+    static constexpr std::uint64_t kTombKey = ~0ull - 1;
+    std::vector<std::uint32_t> visit_;
+    std::uint32_t stamp_ = 0;
+    std::vector<std::uint32_t> stack_, conflict_, boundary_, created_;
+    std::vector<std::uint64_t> edge_keys_;
+    std::vector<std::uint32_t> edge_values_;
+};
+
+}  // namespace detail
+
+/// Options of DelaunayTriangulation::build.
+struct DelaunayOptions {
+    double lattice = 0.0;       ///< snapping step; 0 derives it from the points (see file comment)
+    std::uint64_t seed = 0x5EEDu;  ///< BRIO round assignment (the result does not depend on it)
+};
+
+/// The robust Delaunay tetrahedralization (see the file comment for the model).
+class DelaunayTriangulation {
+public:
+    using Tet = detail::TetMesh::Tet;
+
+    /// The tetrahedra that would replace the star of a vertex, computed without modifying the
+    /// structure. Valid until the next commit (checked).
+    struct Removal {
+        std::uint32_t vertex = kNone;
+        std::uint64_t generation = 0;
+        std::vector<std::uint32_t> star;  ///< tetrahedra incident to the vertex (to be deleted)
+        std::vector<std::uint32_t> link;  ///< finite vertices adjacent to it, ascending
+        bool on_hull = false;             ///< whether the vertex is on the convex hull
+        std::vector<std::array<std::uint32_t, 4>> tet_vertices;   ///< new tetrahedra
+        /// Per new tetrahedron and face: kLocal | (local << 2 | face) for another new one, or
+        /// (tet << 2 | face) of the existing tetrahedron across the hole boundary.
+        std::vector<std::array<std::uint32_t, 4>> tet_neighbors;
+        static constexpr std::uint32_t kLocal = 0x80000000u;
+    };
+
+    /// Scratch memory of trial_removal; one per thread for concurrent trials.
+    struct Workspace {
+        detail::TetMesh mesh;
+        std::vector<std::uint32_t> ids, stack, local_of;
+        std::vector<std::uint64_t> face_keys;
+        std::vector<std::uint32_t> face_values;
+        std::vector<std::uint32_t> boundary;  // per scratch tet face: external neighbour + 1, or 0
+    };
+
+    DelaunayTriangulation() = default;
+
+    /// Builds the triangulation of points[0..count) (any type with .x .y .z). Throws InputError
+    /// for non-finite coordinates, duplicates (after snapping), or fewer than 4 non-coplanar
+    /// points.
+    template <class Vec3>
+    void build(const Vec3* points, std::size_t count, const DelaunayOptions& options = {}) {
+        if (count >= (1u << 30)) throw InputError("DelaunayTriangulation: too many points");
+        double largest = 0.0;
+        for (std::size_t i = 0; i < count; ++i) {
+            const double c[3] = {static_cast<double>(points[i].x), static_cast<double>(points[i].y),
+                                 static_cast<double>(points[i].z)};
+            for (int k = 0; k < 3; ++k) {
+                if (!std::isfinite(c[k]))
+                    throw InputError("probe " + std::to_string(i) + ": coordinate is not finite");
+                largest = std::max(largest, std::fabs(c[k]));
+            }
+        }
+        lattice_ = options.lattice > 0 ? options.lattice : default_lattice(largest);
+        xyz_.resize(3 * count);
+        for (std::size_t i = 0; i < count; ++i) {
+            xyz_[3 * i + 0] = snap(static_cast<double>(points[i].x));
+            xyz_[3 * i + 1] = snap(static_cast<double>(points[i].y));
+            xyz_[3 * i + 2] = snap(static_cast<double>(points[i].z));
+        }
+        {
+            std::vector<std::uint32_t> sorted(count);
+            for (std::uint32_t i = 0; i < count; ++i) sorted[i] = i;
+            const double* c = xyz_.data();
+            std::sort(sorted.begin(), sorted.end(), [c](std::uint32_t a, std::uint32_t b) {
+                return lexicographic_less(c + 3 * std::size_t(a), c + 3 * std::size_t(b)) ||
+                       (!lexicographic_less(c + 3 * std::size_t(b), c + 3 * std::size_t(a)) && a < b);
+            });
+            for (std::size_t i = 1; i < count; ++i) {
+                const std::uint32_t a = sorted[i - 1], b = sorted[i];
+                if (std::equal(c + 3 * std::size_t(a), c + 3 * std::size_t(a) + 3, c + 3 * std::size_t(b)))
+                    throw InputError("duplicate probe positions: probe " + std::to_string(a) +
+                                     " and probe " + std::to_string(b) + " are both at (" +
+                                     std::to_string(points[a].x) + ", " + std::to_string(points[a].y) +
+                                     ", " + std::to_string(points[a].z) + ")");
+            }
+        }
+        live_.assign(count, 1);
+        extreme_.assign(count, 0);
+        vertex_tet_.assign(count, kNone);
+        live_count_ = count;
+        generation_ = 0;
+        mesh_.clear(xyz_.data());
+        if (count < 4)
+            throw InputError("Delaunay connectivity needs at least 4 non-coplanar probes, got " +
+                             std::to_string(count));
+        const std::vector<std::uint32_t> order = insertion_order(options.seed);
+        std::uint32_t chosen[4];
+        if (!mesh_.init_from(order.data(), order.size(), chosen))
+            throw InputError("Delaunay connectivity needs at least 4 non-coplanar probes; all " +
+                             std::to_string(count) + " probes are coplanar");
+        for (int k = 0; k < 4; ++k) vertex_tet_[chosen[k]] = mesh_.last;
+        for (const std::uint32_t id : order) {
+            if (id == chosen[0] || id == chosen[1] || id == chosen[2] || id == chosen[3]) continue;
+            const std::uint32_t same = mesh_.insert(id, mesh_.last, vertex_tet_.data());
+            if (same != kNone)
+                throw InputError("duplicate probe positions: probe " + std::to_string(id) +
+                                 " and probe " + std::to_string(same) + " are at (" +
+                                 std::to_string(points[id].x) + ", " + std::to_string(points[id].y) +
+                                 ", " + std::to_string(points[id].z) + ")");
+        }
+        // Vertex tets written for the first four may have been deleted; refresh them all.
+        refresh_vertex_tets();
+        compute_extreme_points();
+    }
+
+    double lattice() const { return lattice_; }
+    /// Snaps a coordinate to the lattice (what build does to every input coordinate).
+    double snap(double x) const { return std::nearbyint(x / lattice_) * lattice_; }
+    glm::dvec3 snap(const glm::dvec3& q) const { return {snap(q.x), snap(q.y), snap(q.z)}; }
+
+    std::size_t vertex_count() const { return live_.size(); }
+    std::size_t live_vertex_count() const { return live_count_; }
+    bool is_live(std::uint32_t v) const { return live_[v] != 0; }
+    /// Whether v is an extreme point of the hull (cannot be removed; see file comment).
+    bool is_extreme(std::uint32_t v) const { return extreme_[v] != 0; }
+    glm::dvec3 position(std::uint32_t v) const {
+        return {xyz_[3 * v], xyz_[3 * v + 1], xyz_[3 * v + 2]};
+    }
+    const double* coordinates() const { return xyz_.data(); }
+    const detail::TetMesh& mesh() const { return mesh_; }
+
+    /// Number of finite tetrahedra.
+    std::size_t tetrahedron_count() const {
+        std::size_t n = 0;
+        for_each_tetrahedron([&](std::uint32_t, const Tet&) { ++n; });
+        return n;
+    }
+    /// Calls f(index, tet) for every live finite tetrahedron.
+    template <class F>
+    void for_each_tetrahedron(F&& f) const {
+        for (std::uint32_t t = 0; t < mesh_.tets.size(); ++t)
+            if (!mesh_.dead[t] && detail::TetMesh::infinite_index(mesh_.tets[t]) < 0) f(t, mesh_.tets[t]);
+    }
+    /// The finite tetrahedra as positively oriented vertex quadruples.
+    std::vector<std::array<std::uint32_t, 4>> tetrahedra() const {
+        std::vector<std::array<std::uint32_t, 4>> out;
+        for_each_tetrahedron([&](std::uint32_t, const Tet& t) {
+            out.push_back({t.v[0], t.v[1], t.v[2], t.v[3]});
+        });
+        return out;
+    }
+
+    /// The tetrahedra incident to v (finite and infinite).
+    void star(std::uint32_t v, std::vector<std::uint32_t>& out) const {
+        out.clear();
+        const std::uint32_t first = vertex_tet_[v];
+        if (first == kNone) return;
+        out.push_back(first);
+        for (std::size_t head = 0; head < out.size(); ++head) {
+            const Tet& t = mesh_.tets[out[head]];
+            for (int i = 0; i < 4; ++i) {
+                if (t.v[i] == v) continue;  // faces containing v lead to other star tets
+                const std::uint32_t nb = t.n[i] >> 2;
+                if (std::find(out.begin(), out.end(), nb) == out.end()) out.push_back(nb);
+            }
+        }
+    }
+    /// The finite vertices adjacent to v, ascending; *on_hull tells whether v is a hull vertex.
+    void link(std::uint32_t v, std::vector<std::uint32_t>& out, bool* on_hull = nullptr) const {
+        std::vector<std::uint32_t> s;
+        star(v, s);
+        link_of_star(v, s, out, on_hull);
+    }
+
+    /// Locates q (snapped to the lattice first). hint: a tetrahedron near q, or kNone.
+    Location locate(const glm::dvec3& point, std::uint32_t hint = kNone) const {
+        const glm::dvec3 s = snap(point);
+        const double q[3] = {s.x, s.y, s.z};
+        return locate_in(mesh_, q, mesh_.walk(q, hint == kNone ? mesh_.last : hint), nullptr);
+    }
+
+    /// Computes the removal of v without modifying anything. Returns false (and leaves `out`
+    /// with vertex = kNone) when v is dead or extreme.
+    bool trial_removal(std::uint32_t v, Workspace& ws, Removal& out) const {
+        out.vertex = kNone;
+        if (v >= live_.size() || !live_[v] || extreme_[v]) return false;
+        out.generation = generation_;
+        star(v, out.star);
+        link_of_star(v, out.star, out.link, &out.on_hull);
+        detail::TetMesh& m = ws.mesh;
+        m.clear(xyz_.data());
+        std::uint32_t chosen[4];
+        if (!m.init_from(out.link.data(), out.link.size(), chosen)) return false;
+        for (const std::uint32_t id : out.link) {
+            if (id == chosen[0] || id == chosen[1] || id == chosen[2] || id == chosen[3]) continue;
+            m.insert(id, m.last, nullptr);
+        }
+        // Oriented faces of the scratch mesh, keyed by their canonical rotation.
+        const std::size_t scratch = m.tets.size();
+        std::size_t capacity = 64;
+        while (capacity < scratch * 8) capacity <<= 1;
+        ws.face_keys.assign(capacity * 2, ~0ull);
+        ws.face_values.assign(capacity, 0);
+        const std::size_t mask = capacity - 1;
+        auto key_of = [](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+            // rotate so that the smallest id comes first, keeping the cyclic order
+            if (b < a && b < c) { const std::uint32_t t = a; a = b; b = c; c = t; }
+            else if (c < a && c < b) { const std::uint32_t t = c; c = b; b = a; a = t; }
+            return std::array<std::uint64_t, 2>{(static_cast<std::uint64_t>(a) << 32) | b, c};
+        };
+        auto slot_of = [&](const std::array<std::uint64_t, 2>& key) {
+            std::size_t h = static_cast<std::size_t>(detail::splitmix64(key[0] ^ (key[1] * 0x9E3779B97F4A7C15ull))) & mask;
+            while (ws.face_keys[2 * h] != ~0ull &&
+                   (ws.face_keys[2 * h] != key[0] || ws.face_keys[2 * h + 1] != key[1]))
+                h = (h + 1) & mask;
+            return h;
+        };
+        for (std::uint32_t s = 0; s < scratch; ++s) {
+            if (m.dead[s]) continue;
+            for (int j = 0; j < 4; ++j) {
+                const Tet& st = m.tets[s];
+                const auto key = key_of(st.v[detail::kFace[j][0]], st.v[detail::kFace[j][1]],
+                                        st.v[detail::kFace[j][2]]);
+                const std::size_t h = slot_of(key);
+                ws.face_keys[2 * h] = key[0];
+                ws.face_keys[2 * h + 1] = key[1];
+                ws.face_values[h] = (s << 2) | static_cast<std::uint32_t>(j);
+            }
+        }
+        // Seeds: the scratch tetrahedron behind each boundary face, on v's side.
+        ws.boundary.assign(scratch * 4, 0);
+        ws.local_of.assign(scratch, kNone);
+        ws.stack.clear();
+        for (const std::uint32_t t : out.star) {
+            const Tet& tt = mesh_.tets[t];
+            int i = 0;
+            while (tt.v[i] != v) ++i;
+            const auto key = key_of(tt.v[detail::kFace[i][0]], tt.v[detail::kFace[i][1]],
+                                    tt.v[detail::kFace[i][2]]);
+            const std::size_t h = slot_of(key);
+            if (ws.face_keys[2 * h] == ~0ull)
+                throw Error("DelaunayTriangulation: hole boundary face missing from the link "
+                            "triangulation (vertex " + std::to_string(v) + ")");
+            const std::uint32_t sf = ws.face_values[h];
+            ws.boundary[sf] = tt.n[i] + 1;
+            if (ws.local_of[sf >> 2] == kNone) {
+                ws.local_of[sf >> 2] = 0;  // visited; numbered below
+                ws.stack.push_back(sf >> 2);
+            }
+        }
+        // Flood fill inside the hole, never crossing its boundary.
+        ws.ids.clear();
+        while (!ws.stack.empty()) {
+            const std::uint32_t s = ws.stack.back();
+            ws.stack.pop_back();
+            ws.ids.push_back(s);
+            for (int j = 0; j < 4; ++j) {
+                if (ws.boundary[(s << 2) | static_cast<std::uint32_t>(j)] != 0) continue;
+                const std::uint32_t nb = m.tets[s].n[j] >> 2;
+                if (ws.local_of[nb] == kNone) {
+                    ws.local_of[nb] = 0;
+                    ws.stack.push_back(nb);
+                }
+            }
+        }
+        std::sort(ws.ids.begin(), ws.ids.end());
+        for (std::uint32_t k = 0; k < ws.ids.size(); ++k) ws.local_of[ws.ids[k]] = k;
+        out.tet_vertices.resize(ws.ids.size());
+        out.tet_neighbors.resize(ws.ids.size());
+        for (std::uint32_t k = 0; k < ws.ids.size(); ++k) {
+            const Tet& st = m.tets[ws.ids[k]];
+            for (int j = 0; j < 4; ++j) {
+                out.tet_vertices[k][j] = st.v[j];
+                const std::uint32_t b = ws.boundary[(ws.ids[k] << 2) | static_cast<std::uint32_t>(j)];
+                if (b != 0) {
+                    out.tet_neighbors[k][j] = b - 1;
+                } else {
+                    const std::uint32_t nb = st.n[j];
+                    out.tet_neighbors[k][j] = Removal::kLocal | (ws.local_of[nb >> 2] << 2) | (nb & 3u);
+                }
+            }
+        }
+        out.vertex = v;
+        return true;
+    }
+
+    /// Applies a trial removal. new_tets (optional) receives the tetrahedron index of each new
+    /// tetrahedron, in the order of removal.tet_vertices.
+    void commit(const Removal& r, std::vector<std::uint32_t>* new_tets = nullptr) {
+        if (r.vertex == kNone || r.generation != generation_)
+            throw Error("DelaunayTriangulation::commit: stale or empty removal");
+        for (const std::uint32_t t : r.star) mesh_.release(t);
+        std::vector<std::uint32_t> local_ids;
+        std::vector<std::uint32_t>& ids = new_tets ? *new_tets : local_ids;
+        ids.resize(r.tet_vertices.size());
+        for (auto& id : ids) id = mesh_.allocate();
+        for (std::size_t k = 0; k < ids.size(); ++k) {
+            Tet& t = mesh_.tets[ids[k]];
+            for (int j = 0; j < 4; ++j) {
+                t.v[j] = r.tet_vertices[k][j];
+                const std::uint32_t nb = r.tet_neighbors[k][j];
+                if (nb & Removal::kLocal) {
+                    const std::uint32_t local = (nb & ~Removal::kLocal) >> 2;
+                    t.n[j] = (ids[local] << 2) | (nb & 3u);
+                } else {
+                    t.n[j] = nb;
+                    mesh_.tets[nb >> 2].n[nb & 3u] = (ids[k] << 2) | static_cast<std::uint32_t>(j);
+                }
+                if (t.v[j] != kInfinite) vertex_tet_[t.v[j]] = ids[k];
+            }
+        }
+        live_[r.vertex] = 0;
+        vertex_tet_[r.vertex] = kNone;
+        --live_count_;
+        ++generation_;
+        mesh_.last = ids.front();
+    }
+
+    /// Removes v (trial_removal then commit). Throws InputError if v cannot be removed.
+    void remove(std::uint32_t v) {
+        Workspace ws;
+        Removal r;
+        if (!trial_removal(v, ws, r))
+            throw InputError("vertex " + std::to_string(v) + " cannot be removed (dead or extreme)");
+        commit(r);
+    }
+
+    /// Nearest-hull-face location of q among the infinite tetrahedra `candidates` of mesh m (the
+    /// outside rule restricted to those faces; used for clamped points in a removal's hole).
+    Location clamp_among(const detail::TetMesh& m, const double* q, const std::uint32_t* candidates,
+                         std::size_t count) const {
+        double best = INFINITY;
+        Location loc;
+        for (std::size_t i = 0; i < count; ++i) consider_hull_face(m, candidates[i], q, best, loc);
+        return loc;
+    }
+
+    /// Location of snapped point q in the scratch mesh m (or this mesh), starting from tet
+    /// `found` that walk returned. accept(t) (optional) restricts the finite tetrahedra that may
+    /// be returned; used by trial removal to stay inside the hole.
+    template <class Accept = std::nullptr_t>
+    Location locate_in(const detail::TetMesh& m, const double* q, std::uint32_t found,
+                       Accept accept = nullptr) const {
+        Location loc;
+        const Tet* tt = &m.tets[found];
+        const int k = detail::TetMesh::infinite_index(*tt);
+        if (k >= 0) {
+            if constexpr (std::is_same_v<Accept, std::nullptr_t>) return clamp_to_hull(m, q, found);
+            else throw Error("DelaunayTriangulation: point outside the region searched");
+        }
+        if constexpr (!std::is_same_v<Accept, std::nullptr_t>) {
+            if (!accept(found)) {
+                // q is on the boundary of the allowed region: find an allowed closed container.
+                found = kNone;
+                for (std::uint32_t t = 0; t < m.tets.size() && found == kNone; ++t) {
+                    if (m.dead[t] || !accept(t) || detail::TetMesh::infinite_index(m.tets[t]) >= 0)
+                        continue;
+                    bool inside = true;
+                    for (int i = 0; i < 4 && inside; ++i) inside = m.face_orient(m.tets[t], i, q) >= 0;
+                    if (inside) found = t;
+                }
+                if (found == kNone) throw Error("DelaunayTriangulation: point not in the hole");
+                tt = &m.tets[found];
+            }
+        }
+        loc.tet = found;
+        fill_weights(tt->v, q, loc);
+        return loc;
+    }
+
+private:
+    static double default_lattice(double largest) {
+        if (!(largest > 0)) return std::ldexp(1.0, -40);
+        int e = 0;
+        std::frexp(largest, &e);  // largest < 2^e
+        return std::ldexp(1.0, e - 40);
+    }
+
+    std::vector<std::uint32_t> insertion_order(std::uint64_t seed) const {
+        // BRIO (Amenta, Choi and Rote 2003): random rounds of doubling size, Hilbert order inside.
+        const std::size_t n = live_.size();
+        double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+        for (std::size_t i = 0; i < n; ++i)
+            for (int k = 0; k < 3; ++k) {
+                lo[k] = std::min(lo[k], xyz_[3 * i + k]);
+                hi[k] = std::max(hi[k], xyz_[3 * i + k]);
+            }
+        double extent = 0;
+        for (int k = 0; k < 3; ++k) extent = std::max(extent, hi[k] - lo[k]);
+        const double scale = extent > 0 ? ((1u << 21) - 1) / extent : 0.0;
+        int rounds = 1;
+        while ((std::size_t(64) << rounds) < n && rounds < 40) ++rounds;
+        std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            std::uint32_t c[3];
+            for (int k = 0; k < 3; ++k)
+                c[k] = static_cast<std::uint32_t>((xyz_[3 * i + k] - lo[k]) * scale);
+            const std::uint64_t h = detail::splitmix64(seed ^ (i * 0xD1B54A32D192ED03ull));
+            int level = 0;
+            while (level < rounds - 1 && ((h >> level) & 1u)) ++level;
+            const std::uint64_t round = static_cast<std::uint64_t>(rounds - 1 - level);
+            keyed[i] = {(round << 58) | (detail::hilbert_key(c[0], c[1], c[2]) >> 5),
+                        static_cast<std::uint32_t>(i)};
+        }
+        std::sort(keyed.begin(), keyed.end());
+        std::vector<std::uint32_t> order(n);
+        for (std::size_t i = 0; i < n; ++i) order[i] = keyed[i].second;
+        return order;
+    }
+
+    void refresh_vertex_tets() {
+        for (std::uint32_t t = 0; t < mesh_.tets.size(); ++t) {
+            if (mesh_.dead[t]) continue;
+            for (int k = 0; k < 4; ++k)
+                if (mesh_.tets[t].v[k] != kInfinite) vertex_tet_[mesh_.tets[t].v[k]] = t;
+        }
+    }
+
+    void link_of_star(std::uint32_t v, const std::vector<std::uint32_t>& s,
+                      std::vector<std::uint32_t>& out, bool* on_hull) const {
+        out.clear();
+        bool hull = false;
+        for (const std::uint32_t t : s)
+            for (int k = 0; k < 4; ++k) {
+                const std::uint32_t w = mesh_.tets[t].v[k];
+                if (w == v) continue;
+                if (w == kInfinite) { hull = true; continue; }
+                out.push_back(w);
+            }
+        std::sort(out.begin(), out.end());
+        out.erase(std::unique(out.begin(), out.end()), out.end());
+        if (on_hull) *on_hull = hull;
+    }
+
+    /// A hull vertex is extreme when it lies strictly outside the convex hull of its link (then
+    /// it is outside the hull of all other points; otherwise it is inside it).
+    void compute_extreme_points() {
+        Workspace ws;
+        std::vector<std::uint32_t> s, l;
+        for (std::uint32_t v = 0; v < live_.size(); ++v) {
+            star(v, s);
+            bool hull = false;
+            link_of_star(v, s, l, &hull);
+            if (!hull) continue;
+            detail::TetMesh& m = ws.mesh;
+            m.clear(xyz_.data());
+            std::uint32_t chosen[4];
+            if (!m.init_from(l.data(), l.size(), chosen)) { extreme_[v] = 1; continue; }
+            for (const std::uint32_t id : l)
+                if (id != chosen[0] && id != chosen[1] && id != chosen[2] && id != chosen[3])
+                    m.insert(id, m.last, nullptr);
+            const double* q = xyz_.data() + 3 * static_cast<std::size_t>(v);
+            for (std::uint32_t t = 0; t < m.tets.size() && !extreme_[v]; ++t) {
+                if (m.dead[t]) continue;
+                const int k = detail::TetMesh::infinite_index(m.tets[t]);
+                if (k >= 0 && m.face_orient(m.tets[t], k, q) > 0) extreme_[v] = 1;
+            }
+        }
+    }
+
+    void fill_weights(const std::uint32_t* v, const double* q, Location& loc) const {
+        std::uint32_t ids[4] = {v[0], v[1], v[2], v[3]};
+        std::sort(ids, ids + 4);
+        for (int i = 0; i < 4; ++i) loc.vertices[i] = ids[i];
+        const double* c = xyz_.data();
+        detail::barycentric(c + 3 * std::size_t(ids[0]), c + 3 * std::size_t(ids[1]),
+                            c + 3 * std::size_t(ids[2]), c + 3 * std::size_t(ids[3]), q, loc.weights);
+    }
+
+    void consider_hull_face(const detail::TetMesh& m, std::uint32_t t, const double* q,
+                            double& best, Location& loc) const {
+        const Tet& tt = m.tets[t];
+        const int k = detail::TetMesh::infinite_index(tt);
+        std::uint32_t ids[3] = {tt.v[detail::kFace[k][0]], tt.v[detail::kFace[k][1]],
+                                tt.v[detail::kFace[k][2]]};
+        std::sort(ids, ids + 3);
+        const double* c = xyz_.data();
+        double w[3];
+        const double d2 = detail::closest_on_triangle(c + 3 * std::size_t(ids[0]), c + 3 * std::size_t(ids[1]),
+                                                      c + 3 * std::size_t(ids[2]), q, w);
+        if (!(d2 < best)) return;
+        best = d2;
+        const std::uint32_t inner = tt.n[k] >> 2;
+        loc.tet = inner;
+        loc.clamped = true;
+        const Tet& it = m.tets[inner];
+        std::uint32_t opposite = kNone;
+        for (int j = 0; j < 4; ++j)
+            if (it.v[j] != ids[0] && it.v[j] != ids[1] && it.v[j] != ids[2]) opposite = it.v[j];
+        std::uint32_t all[4] = {ids[0], ids[1], ids[2], opposite};
+        double aw[4] = {w[0], w[1], w[2], 0.0};
+        for (int a = 1; a < 4; ++a)  // ascending vertex order, weights following
+            for (int b = a; b > 0 && all[b - 1] > all[b]; --b) {
+                std::swap(all[b - 1], all[b]);
+                std::swap(aw[b - 1], aw[b]);
+            }
+        for (int j = 0; j < 4; ++j) { loc.vertices[j] = all[j]; loc.weights[j] = aw[j]; }
+        for (int j = 0; j < 3; ++j) loc.face[j] = ids[j];
+    }
+
+    /// The outside rule: nearest hull triangle among those visible from q (breadth-first over
+    /// the infinite tetrahedra that see q, starting from `start`). The nearest point of a convex
+    /// polytope to an outside point lies on a face that sees the point.
+    Location clamp_to_hull(const detail::TetMesh& m, const double* q, std::uint32_t start) const {
+        std::vector<std::uint32_t> queue{start};
+        std::unordered_set<std::uint32_t> seen{start};
+        double best = INFINITY;
+        Location loc;
+        for (std::size_t head = 0; head < queue.size(); ++head) {
+            const std::uint32_t t = queue[head];
+            consider_hull_face(m, t, q, best, loc);
+            const Tet& tt = m.tets[t];
+            const int k = detail::TetMesh::infinite_index(tt);
+            for (int j = 0; j < 4; ++j) {
+                if (j == k) continue;
+                const std::uint32_t nb = tt.n[j] >> 2;
+                if (seen.count(nb)) continue;
+                const Tet& nt = m.tets[nb];
+                const int nk = detail::TetMesh::infinite_index(nt);
+                if (nk >= 0 && m.face_orient(nt, nk, q) > 0) {
+                    seen.insert(nb);
+                    queue.push_back(nb);
+                }
+            }
+        }
+        if (loc.tet == kNone) throw Error("DelaunayTriangulation: no hull face for an outside point");
+        return loc;
+    }
+
+    double lattice_ = 1.0;
+    std::vector<double> xyz_;
+    std::vector<std::uint8_t> live_, extreme_;
+    std::vector<std::uint32_t> vertex_tet_;
+    std::size_t live_count_ = 0;
+    std::uint64_t generation_ = 0;
+    detail::TetMesh mesh_;
+};
+
+}  // namespace probeplace

@@ -1,0 +1,255 @@
+/// @file
+/// @brief The Delaunay connectivity policy: evaluation points (EPs) interpolated with barycentric
+/// weights in the Delaunay tetrahedralization of the live probes, with local trial removal.
+///
+/// ## The Connectivity interface (duck-typed; used by Simplifier)
+/// ```
+/// static constexpr int kInfluences;          // probes per EP (4 here, K for k-nearest)
+/// static constexpr const char* kName;
+/// struct Workspace;                          // per-thread scratch for trial_removal
+/// struct Trial {                             // what removing one probe would do
+///   std::size_t affected_count() const;      // EPs whose interpolation may change
+///   std::uint32_t point(std::size_t i) const;
+///   const std::uint32_t* probes(std::size_t i) const;  // kInfluences new probe ids
+///   const float* weights(std::size_t i) const;         // kInfluences new weights
+///   const std::vector<std::uint32_t>& refresh() const; // probes whose removal cost changes
+/// };
+/// std::size_t probe_count() const; std::size_t point_count() const;
+/// bool removable(std::uint32_t probe) const;
+/// const std::uint32_t* influence_probes(std::size_t point) const;  // unused slots: kNone, 0
+/// const float* influence_weights(std::size_t point) const;
+/// bool trial_removal(std::uint32_t probe, Workspace&, Trial&) const;  // thread-safe
+/// void commit(const Trial&);   // only valid for a trial made since the previous commit
+/// ```
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "probeplace/core/delaunay.hpp"
+
+namespace probeplace {
+
+/// Delaunay tetrahedra with barycentric weights (Unity, Godot). Extreme hull points are not
+/// removable (see delaunay.hpp); EPs outside the hull are clamped onto it.
+class DelaunayConnectivity {
+public:
+    static constexpr int kInfluences = 4;
+    static constexpr const char* kName = "delaunay";
+
+    struct Workspace {
+        DelaunayTriangulation::Workspace triangulation;
+        std::vector<std::uint32_t> hull_candidates;
+    };
+
+    struct Trial {
+        std::uint32_t probe = kNone;
+        DelaunayTriangulation::Removal removal;
+        std::vector<std::uint32_t> points;      ///< affected EPs
+        std::vector<std::uint32_t> local_tet;   ///< per affected EP: index into removal tets
+        std::vector<std::uint32_t> new_probes;  ///< 4 per affected EP, ascending
+        std::vector<float> new_weights;         ///< 4 per affected EP
+        std::vector<std::array<std::uint32_t, 3>> new_faces;  ///< clamped EPs: hull face
+        std::vector<std::uint8_t> clamped;
+
+        std::size_t affected_count() const { return points.size(); }
+        std::uint32_t point(std::size_t i) const { return points[i]; }
+        const std::uint32_t* probes(std::size_t i) const { return new_probes.data() + 4 * i; }
+        const float* weights(std::size_t i) const { return new_weights.data() + 4 * i; }
+        const std::vector<std::uint32_t>& refresh() const { return removal.link; }
+    };
+
+    /// Builds the tetrahedralization of the probes (see DelaunayTriangulation::build).
+    template <class Vec3>
+    void build(const Vec3* probes, std::size_t count, const DelaunayOptions& options = {}) {
+        triangulation_.build(probes, count, options);
+        attach_points<Vec3>(nullptr, 0);
+    }
+
+    /// Locates the EPs (any type with .x .y .z) and records their tetrahedra and weights.
+    template <class Vec3>
+    void attach_points(const Vec3* points, std::size_t count) {
+        points_ = count;
+        xyz_.resize(3 * count);
+        next_.assign(count, kNone);
+        tet_.assign(count, kNone);
+        clamped_.assign(count, 0);
+        face_.assign(count, {kNone, kNone, kNone});
+        probes_.assign(4 * count, kNone);
+        weights_.assign(4 * count, 0.0f);
+        head_.assign(triangulation_.mesh().tets.size(), kNone);
+        for (std::size_t e = 0; e < count; ++e) {
+            const glm::dvec3 s = triangulation_.snap(glm::dvec3(points[e].x, points[e].y, points[e].z));
+            if (!std::isfinite(s.x) || !std::isfinite(s.y) || !std::isfinite(s.z))
+                throw InputError("evaluation point " + std::to_string(e) + ": coordinate is not finite");
+            xyz_[3 * e] = s.x; xyz_[3 * e + 1] = s.y; xyz_[3 * e + 2] = s.z;
+        }
+        // Locate in Hilbert order so that each walk starts next to its target.
+        std::vector<std::pair<std::uint64_t, std::uint32_t>> order(count);
+        double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+        for (std::size_t e = 0; e < count; ++e)
+            for (int k = 0; k < 3; ++k) {
+                lo[k] = std::min(lo[k], xyz_[3 * e + k]);
+                hi[k] = std::max(hi[k], xyz_[3 * e + k]);
+            }
+        double extent = 0;
+        for (int k = 0; k < 3; ++k) extent = std::max(extent, hi[k] - lo[k]);
+        const double scale = extent > 0 ? ((1u << 21) - 1) / extent : 0.0;
+        for (std::size_t e = 0; e < count; ++e) {
+            std::uint32_t c[3];
+            for (int k = 0; k < 3; ++k) c[k] = static_cast<std::uint32_t>((xyz_[3 * e + k] - lo[k]) * scale);
+            order[e] = {detail::hilbert_key(c[0], c[1], c[2]), static_cast<std::uint32_t>(e)};
+        }
+        std::sort(order.begin(), order.end());
+        const detail::TetMesh& mesh = triangulation_.mesh();
+        std::uint32_t hint = mesh.last;
+        for (const auto& entry : order) {
+            const std::uint32_t e = entry.second;
+            const double* q = xyz_.data() + 3 * std::size_t(e);
+            const Location loc = triangulation_.locate_in(mesh, q, mesh.walk(q, hint), nullptr);
+            store(e, loc, loc.tet);
+            if (loc.clamped) face_[e] = clamped_face(loc);
+            hint = loc.tet;
+        }
+    }
+
+    std::size_t probe_count() const { return triangulation_.vertex_count(); }
+    std::size_t point_count() const { return points_; }
+    bool is_live(std::uint32_t probe) const { return triangulation_.is_live(probe); }
+    bool removable(std::uint32_t probe) const {
+        return triangulation_.is_live(probe) && !triangulation_.is_extreme(probe);
+    }
+    const std::uint32_t* influence_probes(std::size_t e) const { return probes_.data() + 4 * e; }
+    const float* influence_weights(std::size_t e) const { return weights_.data() + 4 * e; }
+    bool is_clamped(std::size_t e) const { return clamped_[e] != 0; }
+    const DelaunayTriangulation& triangulation() const { return triangulation_; }
+
+    /// The EPs currently inside tetrahedron t.
+    template <class F>
+    void for_each_point_in(std::uint32_t t, F&& f) const {
+        for (std::uint32_t e = t < head_.size() ? head_[t] : kNone; e != kNone; e = next_[e]) f(e);
+    }
+
+    /// Computes the removal of `probe` and the new weights of every EP in its star, without
+    /// modifying anything. Returns false when the probe is dead or extreme.
+    bool trial_removal(std::uint32_t probe, Workspace& ws, Trial& trial) const {
+        trial.probe = kNone;
+        trial.points.clear();
+        trial.local_tet.clear();
+        trial.new_probes.clear();
+        trial.new_weights.clear();
+        trial.new_faces.clear();
+        trial.clamped.clear();
+        if (!triangulation_.trial_removal(probe, ws.triangulation, trial.removal)) return false;
+        trial.probe = probe;
+        const detail::TetMesh& m = ws.triangulation.mesh;
+        const std::vector<std::uint32_t>& hole = ws.triangulation.ids;  // scratch ids, ascending
+        const std::vector<std::uint32_t>& local_of = ws.triangulation.local_of;
+        ws.hull_candidates.clear();
+        for (const std::uint32_t s : hole)
+            if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) ws.hull_candidates.push_back(s);
+        std::uint32_t hint = hole.front();
+        const auto in_hole = [&](std::uint32_t s) { return local_of[s] != kNone; };
+        for (const std::uint32_t t : trial.removal.star) {
+            for (std::uint32_t e = head_[t]; e != kNone; e = next_[e]) {
+                const double* q = xyz_.data() + 3 * std::size_t(e);
+                Location loc;
+                std::array<std::uint32_t, 3> face{kNone, kNone, kNone};
+                if (!clamped_[e]) {
+                    loc = triangulation_.locate_in(m, q, m.walk(q, hint), in_hole);
+                    hint = loc.tet;
+                } else if (face_[e][0] != probe && face_[e][1] != probe && face_[e][2] != probe) {
+                    // The hull face stays; only the tetrahedron behind it is new.
+                    loc.clamped = true;
+                    face = face_[e];
+                    for (const std::uint32_t s : hole) {
+                        const auto& v = m.tets[s].v;
+                        if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) continue;
+                        int shared = 0;
+                        for (int j = 0; j < 4; ++j)
+                            shared += (v[j] == face[0]) + (v[j] == face[1]) + (v[j] == face[2]);
+                        if (shared == 3) { loc.tet = s; break; }
+                    }
+                    for (int j = 0; j < 4; ++j) {
+                        loc.vertices[j] = probes_[4 * e + j];
+                        loc.weights[j] = weights_[4 * e + j];
+                    }
+                    // The fourth vertex (weight 0) is the new tetrahedron's apex.
+                    fix_apex(m.tets[loc.tet].v, loc);
+                } else {
+                    loc = triangulation_.clamp_among(m, q, ws.hull_candidates.data(),
+                                                     ws.hull_candidates.size());
+                    face = clamped_face(loc);
+                }
+                trial.points.push_back(e);
+                trial.local_tet.push_back(local_of[loc.tet]);
+                trial.clamped.push_back(loc.clamped ? 1 : 0);
+                trial.new_faces.push_back(face);
+                for (int j = 0; j < 4; ++j) {
+                    trial.new_probes.push_back(loc.vertices[j]);
+                    trial.new_weights.push_back(static_cast<float>(loc.weights[j]));
+                }
+            }
+        }
+        return true;
+    }
+
+    /// Applies a trial made since the previous commit.
+    void commit(const Trial& trial) {
+        for (const std::uint32_t t : trial.removal.star) head_[t] = kNone;
+        triangulation_.commit(trial.removal, &new_tets_);
+        if (head_.size() < triangulation_.mesh().tets.size())
+            head_.resize(triangulation_.mesh().tets.size(), kNone);
+        for (std::size_t i = 0; i < trial.points.size(); ++i) {
+            const std::uint32_t e = trial.points[i];
+            const std::uint32_t t = new_tets_[trial.local_tet[i]];
+            tet_[e] = t;
+            next_[e] = head_[t];
+            head_[t] = e;
+            clamped_[e] = trial.clamped[i];
+            face_[e] = trial.new_faces[i];
+            for (int j = 0; j < 4; ++j) {
+                probes_[4 * e + j] = trial.new_probes[4 * i + j];
+                weights_[4 * e + j] = trial.new_weights[4 * i + j];
+            }
+        }
+    }
+
+private:
+    void store(std::uint32_t e, const Location& loc, std::uint32_t t) {
+        tet_[e] = t;
+        next_[e] = head_[t];
+        head_[t] = e;
+        clamped_[e] = loc.clamped ? 1 : 0;
+        for (int j = 0; j < 4; ++j) {
+            probes_[4 * e + j] = loc.vertices[j];
+            weights_[4 * e + j] = static_cast<float>(loc.weights[j]);
+        }
+    }
+    static std::array<std::uint32_t, 3> clamped_face(const Location& loc) {
+        return {loc.face[0], loc.face[1], loc.face[2]};
+    }
+    static void fix_apex(const std::uint32_t* v, Location& loc) {
+        std::uint32_t ids[4] = {v[0], v[1], v[2], v[3]};
+        std::sort(ids, ids + 4);
+        double w[4] = {0, 0, 0, 0};
+        for (int j = 0; j < 4; ++j)
+            for (int k = 0; k < 4; ++k)
+                if (loc.vertices[k] == ids[j]) w[j] = loc.weights[k];
+        for (int j = 0; j < 4; ++j) { loc.vertices[j] = ids[j]; loc.weights[j] = w[j]; }
+    }
+
+    DelaunayTriangulation triangulation_;
+    std::size_t points_ = 0;
+    std::vector<double> xyz_;
+    std::vector<std::uint32_t> head_, next_, tet_;
+    std::vector<std::uint8_t> clamped_;
+    std::vector<std::array<std::uint32_t, 3>> face_;
+    std::vector<std::uint32_t> probes_;
+    std::vector<float> weights_;
+    std::vector<std::uint32_t> new_tets_;
+};
+
+}  // namespace probeplace

@@ -1,0 +1,175 @@
+/// @file
+/// @brief The illumination error metric: YCoCg-weighted mean absolute percentage error between a
+/// reference and a candidate light field at the evaluation points (EPs).
+///
+/// ## Definition (this is the contract)
+/// Inputs: reference and candidate coefficients at M EPs.
+/// 1. Samples. At each EP the quantity (irradiance by default, or radiance) is evaluated in each
+///    of D spherical Fibonacci directions (D = `directions`, default 32), or once as the sphere
+///    mean (`directions = 0`, "average" mode: mean radiance, or pi times it for irradiance).
+///    Evaluated values are clamped to >= 0.
+/// 2. Colour space: Y = R/4 + G/2 + B/4, Co = R/2 - B/2, Cg = -R/4 + G/2 - B/4.
+/// 3. Per sample, with reference r and candidate c:
+///      e = (wY |dY| + wCo |dCo| + wCg |dCg|) / ((wY + wCo + wCg) * max(Y_r, eps))
+///    eps = epsilon_fraction (default 1e-3) * the mean reference luminance over all samples, so
+///    black EPs stay finite.
+/// 4. Global error E = 100% * mean of e over all EPs and samples. E is a sum over EPs, which is
+///    what lets the simplifier update it locally (point_error returns the EP's sum of e).
+/// 5. Presets: luminance (wY = 1, wCo = wCg = 0) and chrominance (wY = 0.1, wCo = wCg = 0.45,
+///    the weights of Vardis et al. 2021).
+///
+/// Unlike the method's published prototype, the weights do not cancel (they multiply absolute
+/// component differences, and only their sum normalises), chrominance is divided once by the
+/// weight sum, and directional samples come from a non-symmetric Fibonacci set, so L1 and L2
+/// changes that keep the DC term are seen.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+#include "probeplace/core/directions.hpp"
+#include "probeplace/core/encodings.hpp"
+#include "probeplace/core/error.hpp"
+
+namespace probeplace {
+
+/// RGB -> (Y, Co, Cg), Malvar and Sullivan 2003.
+inline glm::vec3 rgb_to_ycocg(const glm::vec3& c) {
+    return {0.25f * c.x + 0.5f * c.y + 0.25f * c.z, 0.5f * c.x - 0.5f * c.z,
+            -0.25f * c.x + 0.5f * c.y - 0.25f * c.z};
+}
+/// (Y, Co, Cg) -> RGB, the exact inverse of rgb_to_ycocg.
+inline glm::vec3 ycocg_to_rgb(const glm::vec3& y) {
+    return {y.x + y.y - y.z, y.x + y.z, y.x - y.y - y.z};
+}
+
+/// Weights of the Y, Co and Cg components. They must be >= 0 with a positive sum.
+struct MetricWeights {
+    double luminance = 1.0, co = 0.0, cg = 0.0;
+    static MetricWeights luminance_preset() { return {1.0, 0.0, 0.0}; }
+    static MetricWeights chrominance_preset() { return {0.1, 0.45, 0.45}; }
+};
+
+/// Settings of the metric; defaults follow the contract above.
+struct MetricSettings {
+    MetricWeights weights = MetricWeights::luminance_preset();
+    Quantity quantity = Quantity::irradiance;
+    int directions = 32;             ///< D; 0 selects average mode. At most kMaxDirections.
+    double epsilon_fraction = 1e-3;  ///< eps as a fraction of the mean reference luminance
+    static constexpr int kMaxDirections = 1024;
+};
+
+/// The metric for encoding E. set_reference precomputes every reference sample once; after that
+/// point_error is allocation-free and thread-safe (const).
+template <class E>
+class Metric {
+public:
+    using Coefficients = typename E::Coefficients;
+
+    explicit Metric(const MetricSettings& settings = {}) : settings_(settings) {
+        const MetricWeights& w = settings.weights;
+        if (!(w.luminance >= 0 && w.co >= 0 && w.cg >= 0) || !(w.luminance + w.co + w.cg > 0))
+            throw InputError("metric weights must be >= 0 with a positive sum, got " +
+                             std::to_string(w.luminance) + "," + std::to_string(w.co) + "," +
+                             std::to_string(w.cg));
+        if (settings.directions < 0 || settings.directions > MetricSettings::kMaxDirections)
+            throw InputError("metric directions must be in [0, 1024], got " +
+                             std::to_string(settings.directions));
+        if (!(settings.epsilon_fraction > 0))
+            throw InputError("metric epsilon_fraction must be > 0");
+        if (settings.directions > 0)
+            basis_.reset(fibonacci_directions(static_cast<std::size_t>(settings.directions)));
+        samples_ = settings.directions > 0 ? static_cast<std::size_t>(settings.directions) : 1;
+        const double sum = w.luminance + w.co + w.cg;
+        wy_ = static_cast<float>(w.luminance / sum);
+        wco_ = static_cast<float>(w.co / sum);
+        wcg_ = static_cast<float>(w.cg / sum);
+    }
+
+    const MetricSettings& settings() const { return settings_; }
+    std::size_t samples_per_point() const { return samples_; }
+    std::size_t point_count() const { return points_; }
+    double epsilon() const { return epsilon_; }
+    /// The sample directions (empty in average mode).
+    const std::vector<glm::dvec3>& directions() const { return basis_.directions(); }
+
+    /// Evaluates the metric's quantity for c at every sample, clamped >= 0, as YCoCg.
+    void sample(const Coefficients& c, float* y, float* co, float* cg) const {
+        float r[MetricSettings::kMaxDirections], g[MetricSettings::kMaxDirections],
+            b[MetricSettings::kMaxDirections];
+        if (settings_.directions > 0) {
+            basis_.evaluate(c, settings_.quantity, r, g, b);
+        } else {
+            glm::vec3 m = mean<E>(c);
+            if (settings_.quantity == Quantity::irradiance) m *= static_cast<float>(kPi);
+            r[0] = m.x; g[0] = m.y; b[0] = m.z;
+        }
+        for (std::size_t d = 0; d < samples_; ++d) {
+            const float rr = std::max(r[d], 0.0f), gg = std::max(g[d], 0.0f),
+                        bb = std::max(b[d], 0.0f);
+            y[d] = 0.25f * rr + 0.5f * gg + 0.25f * bb;
+            co[d] = 0.5f * rr - 0.5f * bb;
+            cg[d] = -0.25f * rr + 0.5f * gg - 0.25f * bb;
+        }
+    }
+
+    /// Precomputes the reference samples of `count` EPs and eps. The reference stays owned here.
+    void set_reference(const Coefficients* reference, std::size_t count) {
+        points_ = count;
+        reference_.assign(count * samples_ * 4, 0.0f);
+        double luminance_sum = 0.0;
+        for (std::size_t p = 0; p < count; ++p) {
+            float* row = reference_.data() + p * samples_ * 4;
+            sample(reference[p], row, row + samples_, row + 2 * samples_);
+            for (std::size_t d = 0; d < samples_; ++d) luminance_sum += row[d];
+        }
+        const double mean_luminance =
+            count > 0 ? luminance_sum / static_cast<double>(count * samples_) : 0.0;
+        epsilon_ = settings_.epsilon_fraction * mean_luminance;
+        // A black reference everywhere: any positive floor keeps e finite.
+        if (!(epsilon_ > 0)) epsilon_ = settings_.epsilon_fraction;
+        for (std::size_t p = 0; p < count; ++p) {
+            float* row = reference_.data() + p * samples_ * 4;
+            for (std::size_t d = 0; d < samples_; ++d)
+                row[3 * samples_ + d] =
+                    static_cast<float>(1.0 / std::max(static_cast<double>(row[d]), epsilon_));
+        }
+    }
+
+    /// Sum of e over the samples of EP `point` for candidate coefficients c.
+    double point_error(std::size_t point, const Coefficients& c) const {
+        float y[MetricSettings::kMaxDirections], co[MetricSettings::kMaxDirections],
+            cg[MetricSettings::kMaxDirections];
+        sample(c, y, co, cg);
+        const float* row = reference_.data() + point * samples_ * 4;
+        const float* ry = row;
+        const float* rco = row + samples_;
+        const float* rcg = row + 2 * samples_;
+        const float* inv = row + 3 * samples_;
+        float sum = 0.0f;
+        for (std::size_t d = 0; d < samples_; ++d)
+            sum += inv[d] * (wy_ * std::fabs(y[d] - ry[d]) + wco_ * std::fabs(co[d] - rco[d]) +
+                             wcg_ * std::fabs(cg[d] - rcg[d]));
+        return static_cast<double>(sum);
+    }
+
+    /// Converts a sum of point_error values over all EPs into the global error E in percent.
+    double to_percent(double error_sum) const {
+        return points_ == 0 ? 0.0 : 100.0 * error_sum / static_cast<double>(points_ * samples_);
+    }
+
+private:
+    MetricSettings settings_;
+    EvaluationBasis<E> basis_;
+    std::size_t samples_ = 1, points_ = 0;
+    float wy_ = 1, wco_ = 0, wcg_ = 0;
+    double epsilon_ = 0;
+    std::vector<float> reference_;  // per EP: Y[D], Co[D], Cg[D], 1/max(Y, eps)[D]
+};
+
+}  // namespace probeplace

@@ -1,0 +1,297 @@
+/// @file
+/// @brief Exact geometric predicates orient3d and insphere (floating-point filter with an exact
+/// expansion-arithmetic fallback, after Shewchuk 1997), and their symbolically perturbed
+/// versions (Devillers and Teillaud 2011, as used by CGAL's Delaunay_triangulation_3).
+///
+/// Written here because the robust Delaunay with trial removal is ours (see delaunay.hpp) and no
+/// permissively licensed header-only library offers these predicates with the perturbation.
+///
+/// Conventions (all points are `const double*` to x, y, z):
+///   orient3d(a, b, c, d) = sign det[b - a; c - a; d - a]; positive when d lies on the side of
+///   plane abc that (b - a) x (c - a) points to. A tetrahedron abcd is "positive" when > 0.
+///   insphere(a, b, c, d, e), for positive abcd: +1 when e is strictly inside the circumsphere,
+///   0 on it, -1 outside.
+/// Stages: (1) a filter on the double determinant with Shewchuk's static-relative error bounds;
+/// (2) when every coordinate difference is exact in double (always the case for points snapped
+/// to a common lattice, which DelaunayTriangulation does), the determinant of those differences
+/// in fixed-size stack expansions; (3) otherwise the full expansion from the input coordinates.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <vector>
+
+namespace probeplace {
+namespace detail {
+
+// ------------------------------------------------------------------ expansion primitives
+inline void two_sum(double a, double b, double& x, double& y) {
+    x = a + b;
+    const double bv = x - a;
+    const double av = x - bv;
+    y = (a - av) + (b - bv);
+}
+inline void fast_two_sum(double a, double b, double& x, double& y) {  // requires |a| >= |b|
+    x = a + b;
+    y = b - (x - a);
+}
+inline void two_diff(double a, double b, double& x, double& y) {
+    x = a - b;
+    const double bv = a - x;
+    const double av = x + bv;
+    y = (a - av) + (bv - b);
+}
+inline void two_product(double a, double b, double& x, double& y) {
+    x = a * b;
+    y = std::fma(a, b, -x);
+}
+
+/// h = e + f for nonoverlapping expansions (increasing magnitude), zero components removed.
+/// elen, flen >= 1. Returns the length of h (>= 1). h may not alias e or f.
+/// With NegateF, computes e - f instead.
+template <bool NegateF = false>
+inline int expansion_sum(int elen, const double* e, int flen, const double* f, double* h) {
+    int ei = 0, fi = 0, hi = 0;
+    double enow = e[0], fnow = NegateF ? -f[0] : f[0], q, qnew, hh;
+    auto next_e = [&] { ++ei; enow = ei < elen ? e[ei] : 0.0; };
+    auto next_f = [&] { ++fi; fnow = fi < flen ? (NegateF ? -f[fi] : f[fi]) : 0.0; };
+    if ((fnow > enow) == (fnow > -enow)) { q = enow; next_e(); } else { q = fnow; next_f(); }
+    if (ei < elen && fi < flen) {
+        if ((fnow > enow) == (fnow > -enow)) { fast_two_sum(enow, q, qnew, hh); next_e(); }
+        else { fast_two_sum(fnow, q, qnew, hh); next_f(); }
+        q = qnew;
+        if (hh != 0.0) h[hi++] = hh;
+        while (ei < elen && fi < flen) {
+            if ((fnow > enow) == (fnow > -enow)) { two_sum(q, enow, qnew, hh); next_e(); }
+            else { two_sum(q, fnow, qnew, hh); next_f(); }
+            q = qnew;
+            if (hh != 0.0) h[hi++] = hh;
+        }
+    }
+    while (ei < elen) { two_sum(q, enow, qnew, hh); next_e(); q = qnew; if (hh != 0.0) h[hi++] = hh; }
+    while (fi < flen) { two_sum(q, fnow, qnew, hh); next_f(); q = qnew; if (hh != 0.0) h[hi++] = hh; }
+    if (q != 0.0 || hi == 0) h[hi++] = q;
+    return hi;
+}
+
+/// h = e * b, zero components removed. Returns the length of h (<= 2 elen).
+inline int scale_expansion(int elen, const double* e, double b, double* h) {
+    double q, hh, p1, p0, sum;
+    int hi = 0;
+    two_product(e[0], b, q, hh);
+    if (hh != 0.0) h[hi++] = hh;
+    for (int i = 1; i < elen; ++i) {
+        two_product(e[i], b, p1, p0);
+        two_sum(q, p0, sum, hh);
+        if (hh != 0.0) h[hi++] = hh;
+        fast_two_sum(p1, sum, q, hh);
+        if (hh != 0.0) h[hi++] = hh;
+    }
+    if (q != 0.0 || hi == 0) h[hi++] = q;
+    return hi;
+}
+
+/// A fixed-capacity expansion on the stack: capacity N is tracked at compile time through the
+/// operators, so the exact stage never allocates.
+template <int N>
+struct Fixed {
+    int n = 1;
+    double v[N];
+    int sign() const { return v[n - 1] > 0.0 ? 1 : (v[n - 1] < 0.0 ? -1 : 0); }
+};
+inline Fixed<1> fixed(double x) { Fixed<1> r; r.v[0] = x; return r; }
+template <int A, int B>
+Fixed<A + B> operator+(const Fixed<A>& a, const Fixed<B>& b) {
+    Fixed<A + B> r;
+    r.n = expansion_sum(a.n, a.v, b.n, b.v, r.v);
+    return r;
+}
+template <int A, int B>
+Fixed<A + B> operator-(const Fixed<A>& a, const Fixed<B>& b) {
+    Fixed<A + B> r;
+    r.n = expansion_sum<true>(a.n, a.v, b.n, b.v, r.v);
+    return r;
+}
+template <int A, int B>
+Fixed<2 * A * B> operator*(const Fixed<A>& a, const Fixed<B>& b) {
+    Fixed<2 * A * B> acc[2];
+    Fixed<2 * A> part;
+    int cur = 0;
+    acc[0].n = scale_expansion(a.n, a.v, b.v[0], acc[0].v);
+    for (int j = 1; j < b.n; ++j) {
+        part.n = scale_expansion(a.n, a.v, b.v[j], part.v);
+        acc[1 - cur].n = expansion_sum(acc[cur].n, acc[cur].v, part.n, part.v, acc[1 - cur].v);
+        cur = 1 - cur;
+    }
+    return acc[cur];
+}
+
+/// A heap expansion for the rare stage 3 (inputs whose differences are not exact).
+struct Dynamic {
+    std::vector<double> v{0.0};
+    int sign() const { return v.back() > 0.0 ? 1 : (v.back() < 0.0 ? -1 : 0); }
+};
+inline Dynamic operator+(const Dynamic& a, const Dynamic& b) {
+    Dynamic r;
+    r.v.resize(a.v.size() + b.v.size());
+    r.v.resize(static_cast<std::size_t>(expansion_sum(static_cast<int>(a.v.size()), a.v.data(),
+                                                      static_cast<int>(b.v.size()), b.v.data(),
+                                                      r.v.data())));
+    return r;
+}
+inline Dynamic operator-(const Dynamic& a, const Dynamic& b) {
+    Dynamic nb = b;
+    for (double& x : nb.v) x = -x;
+    return a + nb;
+}
+inline Dynamic operator*(const Dynamic& a, const Dynamic& b) {
+    Dynamic acc;
+    std::vector<double> part(2 * a.v.size());
+    for (std::size_t j = 0; j < b.v.size(); ++j) {
+        Dynamic p;
+        p.v.resize(2 * a.v.size());
+        p.v.resize(static_cast<std::size_t>(
+            scale_expansion(static_cast<int>(a.v.size()), a.v.data(), b.v[j], p.v.data())));
+        acc = j == 0 ? p : acc + p;
+    }
+    return acc;
+}
+inline Dynamic dynamic_diff(double a, double b) {
+    double x, y;
+    two_diff(a, b, x, y);
+    Dynamic r;
+    r.v = y != 0.0 ? std::vector<double>{y, x} : std::vector<double>{x};
+    return r;
+}
+
+// ------------------------------------------------------------------ determinants, generic in T
+template <class T>
+auto det3(const T* p, const T* q, const T* r) {
+    return p[0] * (q[1] * r[2] - q[2] * r[1]) - p[1] * (q[0] * r[2] - q[2] * r[0]) +
+           p[2] * (q[0] * r[1] - q[1] * r[0]);
+}
+template <class T>
+auto det4_lifted(const T* a, const T* b, const T* c, const T* d) {
+    auto lift = [](const T* p) { return p[0] * p[0] + p[1] * p[1] + p[2] * p[2]; };
+    return (lift(b) * det3(a, c, d) - lift(a) * det3(b, c, d)) +
+           (lift(d) * det3(a, b, c) - lift(c) * det3(a, b, d));
+}
+
+constexpr double kEpsilon = 1.1102230246251565e-16;  // 2^-53
+constexpr double kOrientBound = (7.0 + 56.0 * kEpsilon) * kEpsilon;
+constexpr double kInsphereBound = (16.0 + 224.0 * kEpsilon) * kEpsilon;
+
+inline int sign_of(double x) { return x > 0.0 ? 1 : (x < 0.0 ? -1 : 0); }
+
+}  // namespace detail
+
+/// Exact sign of det[b - a; c - a; d - a] (see the file comment).
+inline int orient3d(const double* a, const double* b, const double* c, const double* d) {
+    using namespace detail;
+    double u[3], v[3], w[3];
+    for (int k = 0; k < 3; ++k) { u[k] = b[k] - a[k]; v[k] = c[k] - a[k]; w[k] = d[k] - a[k]; }
+    const double m0 = v[1] * w[2] - v[2] * w[1], m1 = v[0] * w[2] - v[2] * w[0],
+                 m2 = v[0] * w[1] - v[1] * w[0];
+    const double det = u[0] * m0 - u[1] * m1 + u[2] * m2;
+    const double permanent =
+        std::fabs(u[0]) * (std::fabs(v[1] * w[2]) + std::fabs(v[2] * w[1])) +
+        std::fabs(u[1]) * (std::fabs(v[0] * w[2]) + std::fabs(v[2] * w[0])) +
+        std::fabs(u[2]) * (std::fabs(v[0] * w[1]) + std::fabs(v[1] * w[0]));
+    if (std::fabs(det) > kOrientBound * permanent) return sign_of(det);
+    bool exact = true;
+    for (int k = 0; k < 3 && exact; ++k) {
+        double x, t1, t2, t3;
+        two_diff(b[k], a[k], x, t1);
+        two_diff(c[k], a[k], x, t2);
+        two_diff(d[k], a[k], x, t3);
+        exact = t1 == 0.0 && t2 == 0.0 && t3 == 0.0;
+    }
+    if (exact) {
+        Fixed<1> fu[3], fv[3], fw[3];
+        for (int k = 0; k < 3; ++k) { fu[k] = fixed(u[k]); fv[k] = fixed(v[k]); fw[k] = fixed(w[k]); }
+        return det3(fu, fv, fw).sign();
+    }
+    Dynamic du[3], dv[3], dw[3];
+    for (int k = 0; k < 3; ++k) {
+        du[k] = dynamic_diff(b[k], a[k]);
+        dv[k] = dynamic_diff(c[k], a[k]);
+        dw[k] = dynamic_diff(d[k], a[k]);
+    }
+    return det3(du, dv, dw).sign();
+}
+
+/// Exact position of e relative to the circumsphere of the positive tetrahedron abcd:
+/// +1 inside, 0 on, -1 outside (for a negative abcd the sign flips).
+inline int insphere(const double* a, const double* b, const double* c, const double* d,
+                    const double* e) {
+    using namespace detail;
+    double p[4][3];
+    const double* in[4] = {a, b, c, d};
+    for (int i = 0; i < 4; ++i)
+        for (int k = 0; k < 3; ++k) p[i][k] = in[i][k] - e[k];
+    double lift[4], perm3[4];
+    for (int i = 0; i < 4; ++i) lift[i] = p[i][0] * p[i][0] + p[i][1] * p[i][1] + p[i][2] * p[i][2];
+    auto permanent3 = [&](int i, int j, int k) {
+        const double* P = p[i]; const double* Q = p[j]; const double* R = p[k];
+        return std::fabs(P[0]) * (std::fabs(Q[1] * R[2]) + std::fabs(Q[2] * R[1])) +
+               std::fabs(P[1]) * (std::fabs(Q[0] * R[2]) + std::fabs(Q[2] * R[0])) +
+               std::fabs(P[2]) * (std::fabs(Q[0] * R[1]) + std::fabs(Q[1] * R[0]));
+    };
+    perm3[0] = permanent3(1, 2, 3); perm3[1] = permanent3(0, 2, 3);
+    perm3[2] = permanent3(0, 1, 3); perm3[3] = permanent3(0, 1, 2);
+    const double det = det4_lifted(p[0], p[1], p[2], p[3]);
+    const double permanent = lift[0] * perm3[0] + lift[1] * perm3[1] + lift[2] * perm3[2] +
+                             lift[3] * perm3[3];
+    // det4_lifted is positive for e outside a positive tetrahedron in our orientation.
+    if (std::fabs(det) > kInsphereBound * permanent) return -sign_of(det);
+    bool exact = true;
+    for (int i = 0; i < 4 && exact; ++i)
+        for (int k = 0; k < 3 && exact; ++k) {
+            double x, t;
+            two_diff(in[i][k], e[k], x, t);
+            exact = t == 0.0;
+        }
+    if (exact) {
+        Fixed<1> f[4][3];
+        for (int i = 0; i < 4; ++i)
+            for (int k = 0; k < 3; ++k) f[i][k] = fixed(p[i][k]);
+        return -det4_lifted(f[0], f[1], f[2], f[3]).sign();
+    }
+    Dynamic dd[4][3];
+    for (int i = 0; i < 4; ++i)
+        for (int k = 0; k < 3; ++k) dd[i][k] = dynamic_diff(in[i][k], e[k]);
+    return -det4_lifted(dd[0], dd[1], dd[2], dd[3]).sign();
+}
+
+/// Lexicographic (x, y, z) order: the total order the perturbation uses. Depends only on the
+/// points, so it is the same for any subset and any insertion or removal order.
+inline bool lexicographic_less(const double* a, const double* b) {
+    if (a[0] != b[0]) return a[0] < b[0];
+    if (a[1] != b[1]) return a[1] < b[1];
+    return a[2] < b[2];
+}
+
+/// insphere with symbolic perturbation: never 0 for distinct points when abcd is a positive
+/// (non-degenerate) tetrahedron. When e is exactly cospherical, the points are sorted by
+/// lexicographic_less and the leading non-vanishing monomial of the perturbed determinant
+/// decides (Devillers and Teillaud 2011, section 3): the answer is -1 if e is the largest,
+/// else the orientation of the tetrahedron with e in place of the largest remaining point.
+inline int insphere_perturbed(const double* a, const double* b, const double* c, const double* d,
+                              const double* e) {
+    const int s = insphere(a, b, c, d, e);
+    if (s != 0) return s;
+    const double* pts[5] = {a, b, c, d, e};
+    std::sort(pts, pts + 5, [](const double* x, const double* y) { return lexicographic_less(x, y); });
+    for (int i = 4; i > 1; --i) {
+        if (pts[i] == e) return -1;
+        int o = 0;
+        if (pts[i] == d && (o = orient3d(a, b, c, e)) != 0) return o;
+        if (pts[i] == c && (o = orient3d(a, b, e, d)) != 0) return o;
+        if (pts[i] == b && (o = orient3d(a, e, c, d)) != 0) return o;
+        if (pts[i] == a && (o = orient3d(e, b, c, d)) != 0) return o;
+    }
+    return -1;  // unreachable for a non-degenerate abcd
+}
+
+}  // namespace probeplace

@@ -1,0 +1,372 @@
+/// @file
+/// @brief The simplifier: repeatedly removes the probe whose removal raises the global EP error
+/// least (Vardis et al. 2021), with a priority queue of stamped costs and local updates, plus
+/// the paper's exhaustive strategy kept as a reference.
+///
+/// Cost of removing probe p = the change of the global error sum, which only involves the EPs
+/// whose interpolation uses p; it is computed from the connectivity's trial removal. After a
+/// removal, the probes whose cost changed (Connectivity::Trial::refresh) get new stamps:
+/// - eager: their costs are recomputed at once; this reproduces the exhaustive strategy.
+/// - lazy: they are marked dirty and recomputed only when their (stale) entry reaches the top.
+/// Ties are broken by the lower probe index. The removal record lists every removal and the
+/// error after it, so any prefix is a valid smaller set (apply_prefix).
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <queue>
+#include <string>
+#include <vector>
+
+#include "probeplace/core/encodings.hpp"
+#include "probeplace/core/error.hpp"
+#include "probeplace/core/metric.hpp"
+#include "probeplace/core/parallel.hpp"
+
+namespace probeplace {
+
+enum class QueueMode { eager, lazy };
+enum class StopReason { target, tolerance, no_candidates, cancelled };
+
+inline const char* to_string(StopReason r) {
+    switch (r) {
+        case StopReason::target: return "target";
+        case StopReason::tolerance: return "tolerance";
+        case StopReason::no_candidates: return "no_candidates";
+        case StopReason::cancelled: return "cancelled";
+    }
+    return "unknown";
+}
+
+/// When to stop and how to run. The first condition met stops the loop.
+struct SimplifySettings {
+    std::size_t target_count = 0;     ///< stop when this many probes remain (0: no count target)
+    double target_fraction = 0.0;     ///< or when ceil(fraction * N) remain (0: none)
+    double tolerance_percent = 3.0;   ///< never exceed this global error (< 0: no tolerance)
+    QueueMode mode = QueueMode::eager;
+    unsigned threads = 1;             ///< workers for cost computations (std::thread)
+    /// Called after each removal with (removed so far, probes left, error %). Return false to
+    /// cancel; the record then ends with StopReason::cancelled and stays valid.
+    std::function<bool(std::size_t, std::size_t, double)> progress;
+};
+
+/// The full removal order and the global error (percent) after each removal.
+struct RemovalRecord {
+    std::vector<std::uint32_t> order;
+    std::vector<double> error_after;
+    double initial_error = 0.0;
+    StopReason stop = StopReason::no_candidates;
+    std::size_t cost_evaluations = 0;
+};
+
+/// Kept probe ids (ascending) after applying the first `count` removals of a record.
+inline std::vector<std::uint32_t> apply_prefix(const RemovalRecord& record, std::size_t count,
+                                               std::size_t probe_count) {
+    if (count > record.order.size())
+        throw InputError("apply_prefix: the record has " + std::to_string(record.order.size()) +
+                         " removals, asked for " + std::to_string(count));
+    std::vector<std::uint8_t> gone(probe_count, 0);
+    for (std::size_t i = 0; i < count; ++i) gone[record.order[i]] = 1;
+    std::vector<std::uint32_t> kept;
+    for (std::uint32_t p = 0; p < probe_count; ++p)
+        if (!gone[p]) kept.push_back(p);
+    return kept;
+}
+
+namespace detail {
+/// Neumaier-compensated sum, so that a long run of += cost keeps the error curve exact to far
+/// below the 1e-6 the tests ask for.
+struct CompensatedSum {
+    double sum = 0.0, carry = 0.0;
+    void add(double x) {
+        const double t = sum + x;
+        carry += std::fabs(sum) >= std::fabs(x) ? (sum - t) + x : (x - t) + sum;
+        sum = t;
+    }
+    double value() const { return sum + carry; }
+};
+
+template <class E, class C>
+void blend_influences(const typename E::Coefficients* probes, const std::uint32_t* ids,
+                      const float* weights, typename E::Coefficients& out) {
+    for (int k = 0; k < E::kCount; ++k) out[k] = glm::vec3(0.0f);
+    for (int i = 0; i < C::kInfluences; ++i) {
+        if (ids[i] == 0xFFFFFFFFu || weights[i] == 0.0f) continue;
+        for (int k = 0; k < E::kCount; ++k) out[k] += weights[i] * probes[ids[i]][k];
+    }
+}
+
+inline std::size_t target_of(const SimplifySettings& s, std::size_t n) {
+    std::size_t target = 0;
+    if (s.target_count > 0) target = s.target_count;
+    if (s.target_fraction > 0) {
+        if (!(s.target_fraction <= 1.0))
+            throw InputError("target fraction must be in (0, 1], got " + std::to_string(s.target_fraction));
+        target = std::max(target, static_cast<std::size_t>(std::ceil(s.target_fraction * static_cast<double>(n))));
+    }
+    return target;
+}
+}  // namespace detail
+
+/// Interpolated coefficients at every EP of a connectivity (the dense reference of the paper).
+template <class E, class C>
+std::vector<typename E::Coefficients> interpolate_points(const C& connectivity,
+                                                         const typename E::Coefficients* probes) {
+    std::vector<typename E::Coefficients> out(connectivity.point_count());
+    for (std::size_t e = 0; e < out.size(); ++e)
+        detail::blend_influences<E, C>(probes, connectivity.influence_probes(e),
+                                       connectivity.influence_weights(e), out[e]);
+    return out;
+}
+
+/// Global error (percent) of a connectivity's current interpolation against the metric's
+/// reference, recomputed from scratch.
+template <class E, class C>
+double global_error(const C& connectivity, const typename E::Coefficients* probes,
+                    const Metric<E>& metric) {
+    detail::CompensatedSum sum;
+    typename E::Coefficients c;
+    for (std::size_t e = 0; e < connectivity.point_count(); ++e) {
+        detail::blend_influences<E, C>(probes, connectivity.influence_probes(e),
+                                       connectivity.influence_weights(e), c);
+        sum.add(metric.point_error(e, c));
+    }
+    return metric.to_percent(sum.value());
+}
+
+/// The priority-queue simplifier over connectivity C (see the file comment). The connectivity
+/// must have its EPs attached and the metric its reference set (one entry per EP). The
+/// connectivity is modified: after run() it holds the simplified set.
+template <class E, class C>
+class Simplifier {
+public:
+    using Coefficients = typename E::Coefficients;
+
+    /// probes: N coefficient sets (N = connectivity.probe_count()). pinned: optional N flags of
+    /// probes that are never removed; probes the connectivity cannot remove are pinned too.
+    Simplifier(C& connectivity, const Coefficients* probes, const Metric<E>& metric,
+               const std::uint8_t* pinned = nullptr)
+        : c_(connectivity), probes_(probes), metric_(metric) {
+        const std::size_t n = c_.probe_count();
+        if (metric.point_count() != c_.point_count())
+            throw InputError("Simplifier: the metric's reference has " + std::to_string(metric.point_count()) +
+                             " evaluation points but the connectivity has " + std::to_string(c_.point_count()));
+        pinned_.assign(n, 0);
+        for (std::size_t p = 0; p < n; ++p)
+            pinned_[p] = (pinned && pinned[p]) || !c_.removable(static_cast<std::uint32_t>(p)) ? 1 : 0;
+        point_error_.resize(c_.point_count());
+        Coefficients c;
+        for (std::size_t e = 0; e < point_error_.size(); ++e) {
+            detail::blend_influences<E, C>(probes_, c_.influence_probes(e), c_.influence_weights(e), c);
+            point_error_[e] = metric_.point_error(e, c);
+            sum_.add(point_error_[e]);
+        }
+    }
+
+    double error_percent() const { return metric_.to_percent(sum_.value()); }
+    bool pinned(std::uint32_t p) const { return pinned_[p] != 0; }
+    std::size_t live_count() const { return live_; }
+
+    RemovalRecord run(const SimplifySettings& settings) {
+        const std::size_t n = c_.probe_count();
+        live_ = 0;
+        for (std::uint32_t p = 0; p < n; ++p) live_ += c_.is_live(p) ? 1 : 0;
+        const std::size_t target = detail::target_of(settings, n);
+        RemovalRecord record;
+        record.initial_error = error_percent();
+        const bool use_tolerance = settings.tolerance_percent >= 0;
+        if (use_tolerance && record.initial_error > settings.tolerance_percent) {
+            record.stop = StopReason::tolerance;
+            return record;
+        }
+        ThreadPool pool(settings.threads);
+        scratch_.resize(pool.size());
+        stamp_.assign(n, 0);
+        dirty_.assign(n, 0);
+        cost_.assign(n, std::numeric_limits<double>::infinity());
+
+        // Initial costs, in parallel; each depends on its probe alone.
+        std::vector<std::uint32_t> candidates;
+        for (std::uint32_t p = 0; p < n; ++p)
+            if (c_.is_live(p) && !pinned_[p]) candidates.push_back(p);
+        compute_costs(pool, candidates);
+        record.cost_evaluations += candidates.size();
+        Heap heap;
+        for (const std::uint32_t p : candidates)
+            if (std::isfinite(cost_[p])) heap.push({cost_[p], p, stamp_[p]});
+
+        Scratch& main = scratch_[0];
+        while (live_ > target) {
+            if (heap.empty()) { record.stop = StopReason::no_candidates; return record; }
+            const Entry top = heap.top();
+            heap.pop();
+            if (top.stamp != stamp_[top.probe] || !c_.is_live(top.probe)) continue;
+            if (dirty_[top.probe]) {
+                dirty_[top.probe] = 0;
+                cost_[top.probe] = cost_of(top.probe, main);
+                ++record.cost_evaluations;
+                ++stamp_[top.probe];
+                if (std::isfinite(cost_[top.probe])) heap.push({cost_[top.probe], top.probe, stamp_[top.probe]});
+                continue;
+            }
+            // Recompute the trial of the winner (deterministic, so it is the one that was
+            // costed) and keep its per-EP errors for the commit.
+            const double cost = cost_of(top.probe, main);
+            if (!std::isfinite(cost)) continue;
+            const double next = metric_.to_percent(sum_.value() + cost);
+            if (use_tolerance && next > settings.tolerance_percent) {
+                record.stop = StopReason::tolerance;
+                return record;
+            }
+            c_.commit(main.trial);
+            for (std::size_t i = 0; i < main.trial.affected_count(); ++i)
+                point_error_[main.trial.point(i)] = main.errors[i];
+            sum_.add(cost);
+            --live_;
+            ++stamp_[top.probe];
+            record.order.push_back(top.probe);
+            record.error_after.push_back(error_percent());
+            refresh_.clear();
+            for (const std::uint32_t u : main.trial.refresh())
+                if (c_.is_live(u) && !pinned_[u]) refresh_.push_back(u);
+            if (settings.mode == QueueMode::eager) {
+                compute_costs(pool, refresh_);
+                record.cost_evaluations += refresh_.size();
+                for (const std::uint32_t u : refresh_) {
+                    ++stamp_[u];
+                    if (std::isfinite(cost_[u])) heap.push({cost_[u], u, stamp_[u]});
+                }
+            } else {
+                for (const std::uint32_t u : refresh_) dirty_[u] = 1;
+            }
+            if (settings.progress && !settings.progress(record.order.size(), live_, record.error_after.back())) {
+                record.stop = StopReason::cancelled;
+                return record;
+            }
+        }
+        record.stop = StopReason::target;
+        return record;
+    }
+
+private:
+    struct Entry {
+        double cost;
+        std::uint32_t probe;
+        std::uint32_t stamp;
+    };
+    struct Later {  // min-heap on (cost, probe)
+        bool operator()(const Entry& a, const Entry& b) const {
+            return a.cost > b.cost || (a.cost == b.cost && a.probe > b.probe);
+        }
+    };
+    using Heap = std::priority_queue<Entry, std::vector<Entry>, Later>;
+    struct Scratch {
+        typename C::Workspace workspace;
+        typename C::Trial trial;
+        std::vector<double> errors;
+    };
+
+    /// Change of the global error sum if p were removed (+inf when it cannot be).
+    double cost_of(std::uint32_t p, Scratch& s) const {
+        if (!c_.trial_removal(p, s.workspace, s.trial)) return std::numeric_limits<double>::infinity();
+        s.errors.resize(s.trial.affected_count());
+        detail::CompensatedSum delta;
+        Coefficients c;
+        for (std::size_t i = 0; i < s.trial.affected_count(); ++i) {
+            const std::uint32_t e = s.trial.point(i);
+            detail::blend_influences<E, C>(probes_, s.trial.probes(i), s.trial.weights(i), c);
+            s.errors[i] = metric_.point_error(e, c);
+            delta.add(s.errors[i] - point_error_[e]);
+        }
+        return delta.value();
+    }
+
+    void compute_costs(ThreadPool& pool, const std::vector<std::uint32_t>& probes) {
+        if (probes.size() < 8 || pool.size() == 1) {
+            for (const std::uint32_t p : probes) cost_[p] = cost_of(p, scratch_[0]);
+            return;
+        }
+        pool.run(probes.size(), [&](std::size_t i, unsigned worker) {
+            cost_[probes[i]] = cost_of(probes[i], scratch_[worker]);
+        });
+    }
+
+    C& c_;
+    const Coefficients* probes_;
+    const Metric<E>& metric_;
+    std::vector<std::uint8_t> pinned_, dirty_;
+    std::vector<std::uint32_t> stamp_, refresh_;
+    std::vector<double> cost_, point_error_;
+    std::vector<Scratch> scratch_;
+    detail::CompensatedSum sum_;
+    std::size_t live_ = 0;
+};
+
+/// The paper's algorithm, kept as a reference: for every candidate, rebuild the connectivity
+/// from scratch without it and recompute the global error over all EPs; remove the best
+/// (ties: lower index). O(N^2 M) per run.
+///
+/// build(ids, out): builds connectivity `out` over probes ids (ascending global ids; local
+/// index i is ids[i]) with the EPs attached. removable(ids, local, conn) tells whether the
+/// candidate may be removed (e.g. not an extreme point). pinned as in Simplifier.
+template <class E, class C, class Build>
+RemovalRecord simplify_exhaustive(Build&& build, std::size_t probe_count,
+                                  const typename E::Coefficients* probes, const Metric<E>& metric,
+                                  const SimplifySettings& settings, const std::uint8_t* pinned = nullptr) {
+    using Coefficients = typename E::Coefficients;
+    std::vector<std::uint32_t> live(probe_count);
+    for (std::uint32_t p = 0; p < probe_count; ++p) live[p] = p;
+    auto error_of = [&](const std::vector<std::uint32_t>& ids, C& conn) {
+        std::vector<Coefficients> local(ids.size());
+        for (std::size_t i = 0; i < ids.size(); ++i) local[i] = probes[ids[i]];
+        return global_error<E, C>(conn, local.data(), metric);
+    };
+    RemovalRecord record;
+    {
+        C conn;
+        build(live, conn);
+        record.initial_error = error_of(live, conn);
+    }
+    const std::size_t target = detail::target_of(settings, probe_count);
+    const bool use_tolerance = settings.tolerance_percent >= 0;
+    if (use_tolerance && record.initial_error > settings.tolerance_percent) {
+        record.stop = StopReason::tolerance;
+        return record;
+    }
+    while (live.size() > target) {
+        C current;
+        build(live, current);
+        double best = std::numeric_limits<double>::infinity();
+        std::size_t best_local = live.size();
+        for (std::size_t i = 0; i < live.size(); ++i) {
+            if ((pinned && pinned[live[i]]) || !current.removable(static_cast<std::uint32_t>(i))) continue;
+            std::vector<std::uint32_t> ids;
+            ids.reserve(live.size() - 1);
+            for (std::size_t j = 0; j < live.size(); ++j)
+                if (j != i) ids.push_back(live[j]);
+            C conn;
+            build(ids, conn);
+            const double e = error_of(ids, conn);
+            ++record.cost_evaluations;
+            if (e < best) { best = e; best_local = i; }
+        }
+        if (best_local == live.size()) { record.stop = StopReason::no_candidates; return record; }
+        if (use_tolerance && best > settings.tolerance_percent) {
+            record.stop = StopReason::tolerance;
+            return record;
+        }
+        record.order.push_back(live[best_local]);
+        record.error_after.push_back(best);
+        live.erase(live.begin() + static_cast<std::ptrdiff_t>(best_local));
+        if (settings.progress && !settings.progress(record.order.size(), live.size(), best)) {
+            record.stop = StopReason::cancelled;
+            return record;
+        }
+    }
+    record.stop = StopReason::target;
+    return record;
+}
+
+}  // namespace probeplace

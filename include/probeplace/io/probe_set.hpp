@@ -1,0 +1,269 @@
+/// @file
+/// @brief The probe-set file `probeplace/probes@1` (JSON, the text form) and atomic file output.
+///
+/// Schema (see docs/formats.md):
+/// ```
+/// { "format": "probeplace/probes@1",
+///   "encoding": "sh2" | "sh3" | "ambient_cube",
+///   "positions": [[x,y,z], ...],            // N probes
+///   "coefficients": [[...], ...],           // N rows of 3*count: c0.r c0.g c0.b c1.r ...
+///   "pinned": [i, ...],                     // optional
+///   "evaluation_points": [[x,y,z], ...],    // optional, M points
+///   "reference": [[...], ...],              // optional, M rows like "coefficients"
+///   "tetrahedra": [[a,b,c,d], ...],         // optional (written for Delaunay output)
+///   "source_indices": [i, ...] }            // optional (written on output)
+/// ```
+/// Numbers are written as the exact double of each float, so reading gives back bit-identical
+/// floats. Errors name the file and the JSON path (RFC 6901 pointer) of the offending value.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <unistd.h>
+
+#include <glm/vec3.hpp>
+#include <nlohmann/json.hpp>
+
+#include "probeplace/core/error.hpp"
+
+namespace probeplace {
+
+inline constexpr const char* kProbeSetFormat = "probeplace/probes@1";
+
+/// Coefficients per colour channel of an encoding name, or 0 when the name is unknown.
+inline int coefficient_count(const std::string& encoding) {
+    if (encoding == "sh2") return 4;
+    if (encoding == "sh3") return 9;
+    if (encoding == "ambient_cube") return 6;
+    return 0;
+}
+
+/// A probe set in memory; arrays are flat, floats.
+struct ProbeSet {
+    std::string encoding = "sh3";
+    std::vector<glm::vec3> positions;
+    std::vector<float> coefficients;   ///< positions.size() * 3 * count
+    std::vector<std::uint32_t> pinned;
+    std::vector<glm::vec3> evaluation_points;
+    std::vector<float> reference;      ///< empty, or evaluation_points.size() * 3 * count
+    std::vector<std::array<std::uint32_t, 4>> tetrahedra;
+    std::vector<std::uint32_t> source_indices;
+
+    int count() const { return coefficient_count(encoding); }
+    std::size_t row() const { return static_cast<std::size_t>(3 * count()); }
+};
+
+/// Writes `text` to `path` through a temporary file in the same folder and a rename, so that
+/// a failure leaves any previous file untouched and never a partial one.
+inline void write_file_atomically(const std::string& path, const std::string& text) {
+    const std::string temporary = path + ".tmp." + std::to_string(static_cast<long>(::getpid()));
+    {
+        std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
+        if (!out) throw FileError(path + ": cannot open for writing");
+        out << text;
+        out.flush();
+        if (!out) {
+            std::remove(temporary.c_str());
+            throw FileError(path + ": write failed");
+        }
+    }
+    if (std::rename(temporary.c_str(), path.c_str()) != 0) {
+        std::remove(temporary.c_str());
+        throw FileError(path + ": cannot replace the file");
+    }
+}
+
+inline std::string read_file(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw FileError(path + ": cannot open for reading");
+    std::ostringstream s;
+    s << in.rdbuf();
+    return s.str();
+}
+
+namespace detail {
+
+struct JsonReader {
+    std::string file;
+    [[noreturn]] void fail(const std::string& pointer, const std::string& what) const {
+        throw InputError(file + ": " + (pointer.empty() ? "/" : pointer) + ": " + what);
+    }
+    static std::string show(const nlohmann::json& j) {
+        std::string s = j.dump();
+        return s.size() > 40 ? s.substr(0, 40) + "..." : s;
+    }
+    float number(const nlohmann::json& j, const std::string& pointer) const {
+        if (!j.is_number()) fail(pointer, "expected a number, got " + show(j));
+        const double d = j.get<double>();
+        if (!std::isfinite(d)) fail(pointer, "expected a finite number, got " + show(j));
+        return static_cast<float>(d);
+    }
+    std::uint32_t index(const nlohmann::json& j, const std::string& pointer, std::size_t limit,
+                        const char* what) const {
+        if (!j.is_number_integer() || j.get<std::int64_t>() < 0)
+            fail(pointer, std::string("expected a non-negative integer ") + what + " index, got " + show(j));
+        const std::int64_t v = j.get<std::int64_t>();
+        if (static_cast<std::uint64_t>(v) >= limit)
+            fail(pointer, std::string(what) + " index " + std::to_string(v) + " is out of range (there are " +
+                              std::to_string(limit) + ")");
+        return static_cast<std::uint32_t>(v);
+    }
+    const nlohmann::json& array(const nlohmann::json& j, const std::string& pointer) const {
+        if (!j.is_array()) fail(pointer, "expected an array, got " + show(j));
+        return j;
+    }
+    std::vector<glm::vec3> points(const nlohmann::json& j, const std::string& pointer) const {
+        array(j, pointer);
+        std::vector<glm::vec3> out(j.size());
+        for (std::size_t i = 0; i < j.size(); ++i) {
+            const std::string p = pointer + "/" + std::to_string(i);
+            if (!j[i].is_array() || j[i].size() != 3) fail(p, "expected [x, y, z], got " + show(j[i]));
+            out[i] = {number(j[i][0], p + "/0"), number(j[i][1], p + "/1"), number(j[i][2], p + "/2")};
+        }
+        return out;
+    }
+    std::vector<float> rows(const nlohmann::json& j, const std::string& pointer, std::size_t expected_rows,
+                            std::size_t width, const std::string& rows_name, const std::string& encoding) const {
+        array(j, pointer);
+        if (j.size() != expected_rows)
+            fail(pointer, "has " + std::to_string(j.size()) + " rows but there are " +
+                              std::to_string(expected_rows) + " " + rows_name);
+        std::vector<float> out;
+        out.reserve(expected_rows * width);
+        for (std::size_t i = 0; i < j.size(); ++i) {
+            const std::string p = pointer + "/" + std::to_string(i);
+            array(j[i], p);
+            if (j[i].size() != width)
+                fail(p, "has " + std::to_string(j[i].size()) + " values; encoding \"" + encoding + "\" needs " +
+                            std::to_string(width) + " (3 per coefficient)");
+            for (std::size_t k = 0; k < width; ++k) out.push_back(number(j[i][k], p + "/" + std::to_string(k)));
+        }
+        return out;
+    }
+};
+
+inline nlohmann::json points_json(const std::vector<glm::vec3>& v) {
+    nlohmann::json a = nlohmann::json::array();
+    for (const auto& p : v) a.push_back({double(p.x), double(p.y), double(p.z)});
+    return a;
+}
+inline nlohmann::json rows_json(const std::vector<float>& v, std::size_t width) {
+    nlohmann::json a = nlohmann::json::array();
+    for (std::size_t i = 0; width > 0 && i < v.size() / width; ++i) {
+        nlohmann::json r = nlohmann::json::array();
+        for (std::size_t k = 0; k < width; ++k) r.push_back(double(v[i * width + k]));
+        a.push_back(std::move(r));
+    }
+    return a;
+}
+
+}  // namespace detail
+
+/// Parses a probe set from JSON text; `file` names the source in error messages. Checks every
+/// rule of the schema: format, encoding, lengths, finiteness, unique positions, index ranges.
+inline ProbeSet parse_probe_set(const std::string& text, const std::string& file) {
+    detail::JsonReader r{file};
+    nlohmann::json j;
+    try {
+        j = nlohmann::json::parse(text);
+    } catch (const nlohmann::json::parse_error& e) {
+        throw InputError(file + ": not valid JSON: " + e.what());
+    }
+    if (!j.is_object()) r.fail("", "expected a JSON object");
+    static const char* known[] = {"format", "encoding", "positions", "coefficients", "pinned",
+                                  "evaluation_points", "reference", "tetrahedra", "source_indices"};
+    for (auto it = j.begin(); it != j.end(); ++it) {
+        bool ok = false;
+        for (const char* k : known) ok = ok || it.key() == k;
+        if (!ok) r.fail("/" + it.key(), "unknown key \"" + it.key() + "\"");
+    }
+    if (!j.contains("format") || j["format"] != kProbeSetFormat)
+        r.fail("/format", std::string("expected \"") + kProbeSetFormat + "\", got " +
+                              (j.contains("format") ? r.show(j["format"]) : std::string("nothing")));
+    ProbeSet s;
+    if (!j.contains("encoding") || !j["encoding"].is_string() || coefficient_count(j["encoding"]) == 0)
+        r.fail("/encoding", "expected \"sh2\", \"sh3\" or \"ambient_cube\", got " +
+                                (j.contains("encoding") ? r.show(j["encoding"]) : std::string("nothing")));
+    s.encoding = j["encoding"].get<std::string>();
+    if (!j.contains("positions")) r.fail("/positions", "missing");
+    s.positions = r.points(j["positions"], "/positions");
+    if (!j.contains("coefficients")) r.fail("/coefficients", "missing");
+    s.coefficients = r.rows(j["coefficients"], "/coefficients", s.positions.size(), s.row(), "positions", s.encoding);
+    {
+        std::vector<std::pair<std::array<float, 3>, std::size_t>> sorted;
+        for (std::size_t i = 0; i < s.positions.size(); ++i)
+            sorted.push_back({{s.positions[i].x, s.positions[i].y, s.positions[i].z}, i});
+        std::sort(sorted.begin(), sorted.end());
+        for (std::size_t i = 1; i < sorted.size(); ++i)
+            if (sorted[i].first == sorted[i - 1].first)
+                r.fail("/positions/" + std::to_string(sorted[i].second),
+                       "duplicate position: same as /positions/" + std::to_string(sorted[i - 1].second));
+    }
+    if (j.contains("pinned")) {
+        r.array(j["pinned"], "/pinned");
+        for (std::size_t i = 0; i < j["pinned"].size(); ++i)
+            s.pinned.push_back(r.index(j["pinned"][i], "/pinned/" + std::to_string(i), s.positions.size(), "probe"));
+    }
+    if (j.contains("evaluation_points")) s.evaluation_points = r.points(j["evaluation_points"], "/evaluation_points");
+    if (j.contains("reference")) {
+        if (!j.contains("evaluation_points")) r.fail("/reference", "given without \"evaluation_points\"");
+        s.reference = r.rows(j["reference"], "/reference", s.evaluation_points.size(), s.row(),
+                             "evaluation points", s.encoding);
+    }
+    if (j.contains("tetrahedra")) {
+        r.array(j["tetrahedra"], "/tetrahedra");
+        for (std::size_t i = 0; i < j["tetrahedra"].size(); ++i) {
+            const std::string p = "/tetrahedra/" + std::to_string(i);
+            const auto& t = j["tetrahedra"][i];
+            if (!t.is_array() || t.size() != 4) r.fail(p, "expected [a, b, c, d], got " + r.show(t));
+            std::array<std::uint32_t, 4> q{};
+            for (int k = 0; k < 4; ++k) q[k] = r.index(t[k], p + "/" + std::to_string(k), s.positions.size(), "probe");
+            s.tetrahedra.push_back(q);
+        }
+    }
+    if (j.contains("source_indices")) {
+        r.array(j["source_indices"], "/source_indices");
+        if (j["source_indices"].size() != s.positions.size())
+            r.fail("/source_indices", "has " + std::to_string(j["source_indices"].size()) +
+                                          " entries but there are " + std::to_string(s.positions.size()) + " positions");
+        for (std::size_t i = 0; i < j["source_indices"].size(); ++i) {
+            const auto& v = j["source_indices"][i];
+            if (!v.is_number_integer() || v.get<std::int64_t>() < 0)
+                r.fail("/source_indices/" + std::to_string(i), "expected a non-negative integer, got " + r.show(v));
+            s.source_indices.push_back(static_cast<std::uint32_t>(v.get<std::int64_t>()));
+        }
+    }
+    return s;
+}
+
+inline ProbeSet read_probe_set(const std::string& path) { return parse_probe_set(read_file(path), path); }
+
+/// The probe set as JSON (optional keys are written only when non-empty).
+inline nlohmann::json probe_set_json(const ProbeSet& s) {
+    nlohmann::json j;
+    j["format"] = kProbeSetFormat;
+    j["encoding"] = s.encoding;
+    j["positions"] = detail::points_json(s.positions);
+    j["coefficients"] = detail::rows_json(s.coefficients, s.row());
+    if (!s.pinned.empty()) j["pinned"] = s.pinned;
+    if (!s.evaluation_points.empty()) j["evaluation_points"] = detail::points_json(s.evaluation_points);
+    if (!s.reference.empty()) j["reference"] = detail::rows_json(s.reference, s.row());
+    if (!s.tetrahedra.empty()) j["tetrahedra"] = s.tetrahedra;
+    if (!s.source_indices.empty()) j["source_indices"] = s.source_indices;
+    return j;
+}
+
+/// Writes the probe set atomically (see write_file_atomically).
+inline void write_probe_set(const std::string& path, const ProbeSet& s) {
+    write_file_atomically(path, probe_set_json(s).dump() + "\n");
+}
+
+}  // namespace probeplace

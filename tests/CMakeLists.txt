@@ -1,0 +1,64 @@
+find_package(GTest CONFIG REQUIRED)
+include(GoogleTest)
+
+# CGAL is a test-only oracle (GPL): it is never a dependency of the library or the tool.
+find_package(CGAL CONFIG QUIET)
+
+function(probeplace_test name label)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  probeplace_own_target(${name})
+  gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+probeplace_test(test_encodings core test_encodings.cpp)
+target_link_libraries(test_encodings PRIVATE probeplace::core)
+probeplace_test(test_metric core test_metric.cpp)
+target_link_libraries(test_metric PRIVATE probeplace::core)
+probeplace_test(test_predicates connectivity test_predicates.cpp)
+target_link_libraries(test_predicates PRIVATE probeplace::core)
+probeplace_test(test_delaunay connectivity test_delaunay.cpp)
+target_link_libraries(test_delaunay PRIVATE probeplace::core)
+probeplace_test(test_knn connectivity test_knn.cpp)
+target_link_libraries(test_knn PRIVATE probeplace::knn)
+probeplace_test(test_runtime connectivity test_runtime.cpp)
+target_link_libraries(test_runtime PRIVATE probeplace::core)
+probeplace_test(test_simplifier simplify test_simplifier.cpp)
+target_link_libraries(test_simplifier PRIVATE probeplace::knn)
+probeplace_test(test_probe_json cli test_probe_json.cpp)
+target_link_libraries(test_probe_json PRIVATE probeplace::io)
+
+if(CGAL_FOUND)
+  probeplace_test(test_delaunay_cgal connectivity test_delaunay_cgal.cpp)
+  target_link_libraries(test_delaunay_cgal PRIVATE probeplace::core CGAL::CGAL)
+  # CGAL's headers are not ours to keep warning-free.
+  target_compile_options(test_delaunay_cgal PRIVATE -Wno-pedantic)
+else()
+  message(STATUS "probeplace: CGAL not found, the CGAL oracle test is skipped")
+endif()
+
+# The core and runtime headers must compile with nothing but GLM and the standard library.
+add_test(NAME core_headers_are_glm_only
+  COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER} -DSOURCE=${CMAKE_CURRENT_SOURCE_DIR}/core_only.cpp
+          -DINCLUDE=${PROJECT_SOURCE_DIR}/include -P ${CMAKE_CURRENT_SOURCE_DIR}/check_core_only.cmake)
+set_tests_properties(core_headers_are_glm_only PROPERTIES LABELS core)
+
+# A consumer project builds against the installed package.
+add_test(NAME consumer_against_installed_package
+  COMMAND ${CMAKE_COMMAND} -DSOURCE=${PROJECT_SOURCE_DIR} -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer
+          -DGENERATOR=${CMAKE_GENERATOR} -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run.cmake)
+set_tests_properties(consumer_against_installed_package PROPERTIES LABELS core TIMEOUT 600)
+
+if(TARGET probeplace_cli)
+  probeplace_test(test_cli cli test_cli.cpp)
+  target_link_libraries(test_cli PRIVATE probeplace::knn probeplace::io)
+  target_compile_definitions(test_cli PRIVATE PROBEPLACE_CLI="$<TARGET_FILE:probeplace_cli>")
+  add_dependencies(test_cli probeplace_cli)
+endif()
+
+if(TARGET probeplace_benchmarks)
+  add_test(NAME benchmarks_smoke
+    COMMAND probeplace_benchmarks --benchmark_filter=smoke --benchmark_min_time=0.001)
+  set_tests_properties(benchmarks_smoke PROPERTIES LABELS core TIMEOUT 300)
+endif()

@@ -1,0 +1,5 @@
+cmake_minimum_required(VERSION 3.16)
+project(probeplace_consumer LANGUAGES CXX)
+find_package(probeplace CONFIG REQUIRED)
+add_executable(app main.cpp)
+target_link_libraries(app PRIVATE probeplace::probeplace)

@@ -1,0 +1,160 @@
+// The probeplace tool end to end: outputs parse and agree with the library; bad input fails
+// with a clear message, a non-zero exit and no output file.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sys/stat.h>
+
+#include "probeplace/io/probe_set.hpp"
+#include "probeplace/knn.hpp"
+
+using namespace probeplace;
+using nlohmann::json;
+
+namespace {
+
+std::string dir() {
+    static const std::string d = [] {
+        const std::string p = ::testing::TempDir() + "/probeplace_cli_test";
+        (void)std::system(("rm -rf '" + p + "' && mkdir -p '" + p + "'").c_str());
+        return p;
+    }();
+    return d;
+}
+std::string path(const std::string& name) { return dir() + "/" + name; }
+bool exists(const std::string& p) {
+    struct stat st;
+    return ::stat(p.c_str(), &st) == 0;
+}
+
+struct Result {
+    int code;
+    std::string err;
+};
+Result run(const std::string& args) {
+    const std::string err = path("stderr.txt");
+    const int status = std::system((std::string(PROBEPLACE_CLI) + " " + args + " > /dev/null 2> '" + err + "'").c_str());
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, read_file(err)};
+}
+json load(const std::string& p) { return json::parse(read_file(p)); }
+
+void write(const std::string& p, const std::string& text) { std::ofstream(p) << text; }
+
+const std::string& dense() {
+    static const std::string p = [] {
+        const std::string d = path("dense.json");
+        EXPECT_EQ(run("synth -o " + d + " --grid 5,3,5 --points 300 --encoding sh2").code, 0);
+        return d;
+    }();
+    return p;
+}
+
+}  // namespace
+
+TEST(Cli, SimplifyWritesAConsistentProbeSetAndReport) {
+    for (const std::string conn : {"delaunay", "knn:4"}) {
+        const std::string out = path("out_" + conn.substr(0, 3) + ".json"), report = path("report_" + conn.substr(0, 3) + ".json");
+        const Result r = run("simplify " + dense() + " -o " + out + " --report " + report + " --criterion chrominance --tolerance 2 --connectivity " + conn);
+        ASSERT_EQ(r.code, 0) << r.err;
+        const ProbeSet in = read_probe_set(dense()), kept = read_probe_set(out);
+        const json rep = load(report);
+        EXPECT_EQ(rep["format"], "probeplace/report@1");
+        EXPECT_EQ(rep["input_probes"], in.positions.size());
+        EXPECT_EQ(rep["kept_probes"], kept.positions.size());
+        EXPECT_LT(kept.positions.size(), in.positions.size());
+        EXPECT_EQ(rep["removal_order"].size() + kept.positions.size(), in.positions.size());
+        EXPECT_EQ(rep["error_after_removal"].size(), rep["removal_order"].size());
+        EXPECT_LE(rep["error_percent"].get<double>(), 2.0);
+        EXPECT_EQ(rep["stop_reason"], "tolerance");
+        for (const char* key : {"settings", "evaluation_points", "validation_points", "timings_s", "peak_memory_bytes", "validation_error_percent"})
+            EXPECT_TRUE(rep.contains(key)) << key;
+        EXPECT_TRUE(rep["timings_s"].contains("simplify"));
+        // Kept probes are bit-identical copies of their source rows.
+        ASSERT_EQ(kept.source_indices.size(), kept.positions.size());
+        for (std::size_t i = 0; i < kept.positions.size(); ++i) {
+            const std::uint32_t s = kept.source_indices[i];
+            EXPECT_EQ(kept.positions[i], in.positions[s]);
+            for (std::size_t k = 0; k < kept.row(); ++k) EXPECT_EQ(kept.coefficients[i * kept.row() + k], in.coefficients[s * in.row() + k]);
+        }
+        EXPECT_EQ(kept.tetrahedra.empty(), conn != "delaunay");
+        // The report's final error is the error command's answer on the output.
+        const std::string err_file = path("err.txt");
+        (void)std::system((std::string(PROBEPLACE_CLI) + " error " + out + " --reference " + dense() + " --criterion chrominance --connectivity " + conn + " > " + err_file).c_str());
+        double e = -1;
+        std::sscanf(read_file(err_file).c_str(), "error_percent %lf", &e);
+        EXPECT_NEAR(e, rep["error_percent"].get<double>(), 1e-6);
+    }
+}
+
+TEST(Cli, QueueAndExhaustiveAgree) {
+    const std::string small = path("small.json");
+    ASSERT_EQ(run("synth -o " + small + " --grid 4,3,4 --points 150").code, 0);
+    ASSERT_EQ(run("simplify " + small + " -o " + path("q.json") + " --report " + path("q_report.json") + " --target-fraction 0.5 --tolerance -1").code, 0);
+    ASSERT_EQ(run("simplify " + small + " -o " + path("x.json") + " --report " + path("x_report.json") + " --target-fraction 0.5 --tolerance -1 --strategy exhaustive").code, 0);
+    EXPECT_EQ(load(path("q_report.json"))["removal_order"], load(path("x_report.json"))["removal_order"]);
+}
+
+TEST(Cli, EvaluateAgreesWithTheLibrary) {
+    write(path("points.json"), R"({"format": "probeplace/points@1", "points": [[0.3, 0.4, 0.5], [0.9, 0.9, 0.1], [2, 2, 2]]})");
+    ASSERT_EQ(run("evaluate " + dense() + " --points " + path("points.json") + " -o " + path("values.json") + " --directions 8").code, 0);
+    const json v = load(path("values.json"));
+    const ProbeSet in = read_probe_set(dense());
+    DelaunayConnectivity c;
+    c.build(in.positions.data(), in.positions.size());
+    const std::vector<glm::vec3> pts = {{0.3f, 0.4f, 0.5f}, {0.9f, 0.9f, 0.1f}, {2, 2, 2}};
+    c.attach_points(pts.data(), pts.size());
+    std::vector<SH2::Coefficients> probes(in.positions.size());
+    for (std::size_t i = 0; i < probes.size(); ++i)
+        for (int k = 0; k < 4; ++k) probes[i][k] = {in.coefficients[i * 12 + 3 * k], in.coefficients[i * 12 + 3 * k + 1], in.coefficients[i * 12 + 3 * k + 2]};
+    const auto expected = interpolate_points<SH2>(c, probes.data());
+    ASSERT_EQ(v["coefficients"].size(), 3u);
+    EXPECT_EQ(v["directions"].size(), 8u);
+    for (int e = 0; e < 3; ++e) {
+        for (int k = 0; k < 4; ++k) EXPECT_FLOAT_EQ(v["coefficients"][e][3 * k + 1].get<float>(), expected[e][k].y);
+        const auto d = v["directions"][2];
+        const glm::vec3 irr = irradiance<SH2>(expected[e], glm::dvec3(d[0], d[1], d[2]));
+        EXPECT_NEAR(v["irradiance"][e][2][0].get<double>(), irr.x, 1e-5);
+    }
+}
+
+TEST(Cli, BadInputFailsCleanlyWithoutOutput) {
+    const json good = load(dense());
+    auto variant = [&](const std::string& name, const std::function<void(json&)>& edit) {
+        json j = good;
+        edit(j);
+        write(path(name), j.dump());
+        return path(name);
+    };
+    struct Case { std::string file, expect; };
+    std::vector<Case> cases = {
+        {path("missing.json"), "missing.json: cannot open"},
+        {variant("lengths.json", [](json& j) { j["coefficients"].erase(0); }), "/coefficients: has 74 rows but there are 75 positions"},
+        {variant("count.json", [](json& j) { j["coefficients"][3].erase(0); }), "/coefficients/3: has 11 values"},
+        {variant("dup.json", [](json& j) { j["positions"][7] = j["positions"][2]; }), "/positions/7: duplicate position"},
+        {variant("pinned.json", [](json& j) { j["pinned"] = {80}; }), "/pinned/0: probe index 80 is out of range"},
+        {variant("flat.json", [&good](json& j) { for (auto& p : j["positions"]) p[2] = 0.5; j["positions"] = json::array({{0, 0, 0.5}, {1, 0, 0.5}, {0, 1, 0.5}, {1, 1, 0.5}, {2, 1, 0.5}});
+                                            j["coefficients"] = json::array(); for (int i = 0; i < 5; ++i) j["coefficients"].push_back(good["coefficients"][i]); }),
+         "non-coplanar"},
+        {variant("noeps.json", [](json& j) { j.erase("evaluation_points"); }), "/evaluation_points: missing"},
+    };
+    write(path("nan.json"), std::string(read_file(dense())).replace(read_file(dense()).find("[["), 2, "[[1e999,"));
+    cases.push_back({path("nan.json"), "nan.json"});
+    for (const auto& c : cases) {
+        const std::string out = path("should_not_exist.json");
+        const Result r = run("simplify " + c.file + " -o " + out);
+        EXPECT_NE(r.code, 0) << c.file;
+        EXPECT_NE(r.err.find(c.expect), std::string::npos) << "expected \"" << c.expect << "\" in: " << r.err;
+        EXPECT_FALSE(exists(out)) << c.file;
+    }
+    // An old output stays untouched when a run fails.
+    write(path("old.json"), "old contents");
+    EXPECT_NE(run("simplify " + path("lengths.json") + " -o " + path("old.json")).code, 0);
+    EXPECT_EQ(read_file(path("old.json")), "old contents");
+    // Bad arguments.
+    EXPECT_NE(run("simplify " + dense() + " -o " + path("o.json") + " --criterion sparkle").code, 0);
+    EXPECT_NE(run("simplify " + dense() + " -o " + path("o.json") + " --connectivity knn:5").code, 0);
+    EXPECT_NE(run("simplify " + dense() + " -o " + path("o.json") + " --directions 0").code, 0);
+    EXPECT_FALSE(exists(path("o.json")));
+}

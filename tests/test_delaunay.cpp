@@ -1,0 +1,289 @@
+// Delaunay construction, removal, trial removal and location against the independent
+// validity checker, fresh rebuilds and brute force.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "probeplace/core.hpp"
+#include "validity.hpp"
+
+using namespace probeplace;
+
+namespace {
+
+std::vector<glm::dvec3> random_points(std::size_t n, std::uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0, 1);
+    std::vector<glm::dvec3> p(n);
+    // multiples of 2^-30: already on the triangulation's lattice, so snapping changes nothing
+    const double q = std::ldexp(1.0, 30);
+    for (auto& x : p) x = glm::dvec3(std::floor(u(rng) * q), std::floor(u(rng) * q), std::floor(u(rng) * q)) / q;
+    return p;
+}
+std::vector<glm::dvec3> grid(int nx, int ny, int nz, double h = 0.25) {
+    std::vector<glm::dvec3> p;
+    for (int i = 0; i < nx; ++i)
+        for (int j = 0; j < ny; ++j)
+            for (int k = 0; k < nz; ++k) p.push_back({i * h, j * h, k * h});
+    return p;
+}
+/// Integer points on the sphere x^2 + y^2 + z^2 = r^2: every tetrahedron is cospherical.
+std::vector<glm::dvec3> sphere_points(int r) {
+    std::vector<glm::dvec3> p;
+    for (int x = -r; x <= r; ++x)
+        for (int y = -r; y <= r; ++y)
+            for (int z = -r; z <= r; ++z)
+                if (x * x + y * y + z * z == r * r) p.push_back({double(x), double(y), double(z)});
+    return p;
+}
+
+std::vector<glm::dvec3> snapped(const DelaunayTriangulation& dt) {
+    std::vector<glm::dvec3> p(dt.vertex_count());
+    for (std::uint32_t i = 0; i < p.size(); ++i) p[i] = dt.position(i);
+    return p;
+}
+std::vector<std::uint8_t> live_of(const DelaunayTriangulation& dt) {
+    std::vector<std::uint8_t> l(dt.vertex_count());
+    for (std::uint32_t i = 0; i < l.size(); ++i) l[i] = dt.is_live(i);
+    return l;
+}
+test::Validity check(const DelaunayTriangulation& dt) {
+    return test::check_delaunay(snapped(dt), live_of(dt), dt.tetrahedra());
+}
+
+/// Tetrahedra of a fresh build over the live vertices, mapped back to the original ids.
+std::vector<test::Tet> fresh_build(const DelaunayTriangulation& dt) {
+    std::vector<std::uint32_t> ids;
+    std::vector<glm::dvec3> pts;
+    for (std::uint32_t i = 0; i < dt.vertex_count(); ++i)
+        if (dt.is_live(i)) { ids.push_back(i); pts.push_back(dt.position(i)); }
+    DelaunayTriangulation fresh;
+    DelaunayOptions o;
+    o.lattice = dt.lattice();
+    fresh.build(pts.data(), pts.size(), o);
+    auto tets = fresh.tetrahedra();
+    for (auto& t : tets)
+        for (auto& v : t) v = ids[v];
+    return test::canonical(tets);
+}
+
+}  // namespace
+
+TEST(Delaunay, RandomSetsAreValid) {
+    for (const std::size_t n : {4u, 5u, 10u, 100u, 2000u, 20000u}) {
+        DelaunayTriangulation dt;
+        const auto p = random_points(n, static_cast<std::uint32_t>(n));
+        dt.build(p.data(), p.size());
+        const auto v = check(dt);
+        EXPECT_EQ(v.error, "") << n;
+    }
+}
+
+TEST(Delaunay, CubeWithCornersHasTheCubesVolume) {
+    auto p = random_points(3000, 77);
+    for (int c = 0; c < 8; ++c) p.push_back({double(c & 1), double((c >> 1) & 1), double((c >> 2) & 1)});
+    DelaunayTriangulation dt;
+    dt.build(p.data(), p.size());
+    const auto v = check(dt);
+    ASSERT_EQ(v.error, "");
+    EXPECT_NEAR(v.volume, 1.0, 1e-9);
+    int extreme = 0;
+    for (std::uint32_t i = 0; i < p.size(); ++i) extreme += dt.is_extreme(i);
+    EXPECT_EQ(extreme, 8);  // exactly the cube corners
+}
+
+TEST(Delaunay, RegularGridsAreValidAndFillTheBox) {
+    for (const int n : {2, 3, 5, 10, 20, 40}) {
+        DelaunayTriangulation dt;
+        const auto p = grid(n, n, n);
+        dt.build(p.data(), p.size());
+        const auto v = check(dt);
+        ASSERT_EQ(v.error, "") << n;
+        const double side = (n - 1) * 0.25;
+        EXPECT_NEAR(v.volume, side * side * side, 1e-9 * side * side * side) << n;
+        EXPECT_EQ(v.hull_faces, std::size_t(12 * (n - 1) * (n - 1))) << n;  // 2 triangles per boundary square
+    }
+}
+
+TEST(Delaunay, GridsWithOffsetsAndNonDyadicSpacing) {
+    // Spacing 0.1 around the origin: coordinates are not exactly on a grid and some
+    // differences are inexact before snapping.
+    std::vector<glm::dvec3> p;
+    for (int i = -6; i <= 6; ++i)
+        for (int j = -6; j <= 6; ++j)
+            for (int k = -3; k <= 3; ++k) p.push_back({i * 0.1, j * 0.1, k * 0.1 + 1e3});
+    DelaunayTriangulation dt;
+    dt.build(p.data(), p.size());
+    EXPECT_EQ(check(dt).error, "");
+}
+
+TEST(Delaunay, CosphericalAndCoplanarInputs) {
+    {
+        const auto p = sphere_points(9);  // hundreds of points, all on one sphere
+        ASSERT_GT(p.size(), 100u);
+        DelaunayTriangulation dt;
+        dt.build(p.data(), p.size());
+        EXPECT_EQ(check(dt).error, "");
+    }
+    {
+        const auto p = grid(20, 20, 2);  // a slab: two coplanar layers
+        DelaunayTriangulation dt;
+        dt.build(p.data(), p.size());
+        const auto v = check(dt);
+        EXPECT_EQ(v.error, "");
+        EXPECT_NEAR(v.volume, 19 * 0.25 * 19 * 0.25 * 0.25, 1e-9);
+    }
+}
+
+TEST(Delaunay, RejectsDuplicatesAndFlatSets) {
+    auto p = grid(4, 4, 4);
+    p.push_back(p[5]);  // a duplicated point
+    DelaunayTriangulation dt;
+    try {
+        dt.build(p.data(), p.size());
+        FAIL() << "duplicate accepted";
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("probe 5"), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("probe 64"), std::string::npos) << e.what();
+    }
+    // A grid with a duplicated layer.
+    auto layered = grid(5, 5, 3);
+    for (int i = 0; i < 5; ++i)
+        for (int j = 0; j < 5; ++j) layered.push_back({i * 0.25, j * 0.25, 0.5});
+    EXPECT_THROW(dt.build(layered.data(), layered.size()), InputError);
+    const auto flat = grid(6, 6, 1);
+    EXPECT_THROW(dt.build(flat.data(), flat.size()), InputError);
+    const std::vector<glm::dvec3> three = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+    EXPECT_THROW(dt.build(three.data(), three.size()), InputError);
+}
+
+TEST(Delaunay, RemovalSequencesStayDelaunayAndMatchAFreshBuild) {
+    struct Input { std::vector<glm::dvec3> points; const char* name; };
+    std::vector<Input> inputs = {{random_points(300, 1), "random 300"}, {random_points(120, 2), "random 120"},
+                                 {grid(7, 6, 5), "grid 7x6x5"}, {sphere_points(5), "sphere r=5"}};
+    for (auto& in : inputs) {
+        DelaunayTriangulation dt;
+        dt.build(in.points.data(), in.points.size());
+        std::vector<std::uint32_t> order(in.points.size());
+        for (std::uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+        std::shuffle(order.begin(), order.end(), std::mt19937(5));
+        std::size_t removed = 0;
+        for (const std::uint32_t v : order) {
+            if (removed >= in.points.size() / 2) break;
+            if (dt.is_extreme(v)) continue;
+            dt.remove(v);
+            ++removed;
+            ASSERT_EQ(check(dt).error, "") << in.name << " after removing " << removed;
+        }
+        EXPECT_GT(removed, in.points.size() / 3) << in.name;
+        EXPECT_EQ(test::canonical(dt.tetrahedra()), fresh_build(dt)) << in.name;
+    }
+}
+
+TEST(Delaunay, LargerRemovalMatchesFreshBuild) {
+    // A 12^3 grid and 3000 random points, half removed, compared once at the end.
+    for (auto p : {grid(12, 12, 12), random_points(3000, 9)}) {
+        DelaunayTriangulation dt;
+        dt.build(p.data(), p.size());
+        std::mt19937 rng(3);
+        for (std::uint32_t i = 0; i < p.size(); ++i)
+            if ((rng() & 1) && !dt.is_extreme(i)) dt.remove(i);
+        EXPECT_EQ(check(dt).error, "");
+        EXPECT_EQ(test::canonical(dt.tetrahedra()), fresh_build(dt));
+    }
+}
+
+TEST(Delaunay, TrialRemovalIsExactlyWhatRemovalDoes) {
+    const auto p = grid(6, 6, 6);
+    DelaunayTriangulation dt;
+    dt.build(p.data(), p.size());
+    DelaunayTriangulation::Workspace ws;
+    DelaunayTriangulation::Removal trial;
+    for (std::uint32_t v = 0; v < p.size(); v += 7) {
+        if (dt.is_extreme(v)) {
+            EXPECT_FALSE(dt.trial_removal(v, ws, trial));
+            continue;
+        }
+        const auto before = test::canonical(dt.tetrahedra());
+        ASSERT_TRUE(dt.trial_removal(v, ws, trial));
+        EXPECT_EQ(test::canonical(dt.tetrahedra()), before);  // nothing modified
+        std::vector<test::Tet> predicted;
+        for (const auto& t : trial.tet_vertices)
+            if (std::find(t.begin(), t.end(), kInfinite) == t.end()) predicted.push_back(t);
+        std::vector<std::uint32_t> link;
+        dt.link(v, link);
+        EXPECT_EQ(link, trial.link);
+        dt.commit(trial);
+        // After the commit, the tetrahedra that are new are exactly the predicted ones.
+        std::vector<test::Tet> after = test::canonical(dt.tetrahedra()), created;
+        std::set_difference(after.begin(), after.end(), before.begin(), before.end(), std::back_inserter(created));
+        EXPECT_EQ(created, test::canonical(predicted));
+    }
+}
+
+TEST(Delaunay, LocationAgreesWithBruteForce) {
+    const auto p = random_points(500, 4);
+    DelaunayTriangulation dt;
+    dt.build(p.data(), p.size());
+    const auto tets = dt.tetrahedra();
+    std::mt19937 rng(8);
+    std::uniform_real_distribution<double> u(0.2, 0.8);
+    for (int i = 0; i < 300; ++i) {
+        const glm::dvec3 q(u(rng), u(rng), u(rng));
+        const Location loc = dt.locate(q);
+        ASSERT_FALSE(loc.clamped);
+        // brute force: every tetrahedron that contains q (closed)
+        bool found = false;
+        for (const auto& t : tets) {
+            std::array<std::uint32_t, 4> s = t;
+            std::sort(s.begin(), s.end());
+            bool inside = true;
+            const double* a[4] = {&p[t[0]].x, &p[t[1]].x, &p[t[2]].x, &p[t[3]].x};
+            const double qq[3] = {q.x, q.y, q.z};
+            static const int f[4][3] = {{1, 3, 2}, {0, 2, 3}, {0, 3, 1}, {0, 1, 2}};
+            for (int k = 0; k < 4 && inside; ++k) inside = orient3d(a[f[k][0]], a[f[k][1]], a[f[k][2]], qq) >= 0;
+            if (inside && std::equal(s.begin(), s.end(), loc.vertices)) found = true;
+        }
+        EXPECT_TRUE(found);
+        glm::dvec3 r(0.0);
+        double sum = 0;
+        for (int k = 0; k < 4; ++k) { r += loc.weights[k] * p[loc.vertices[k]]; sum += loc.weights[k]; EXPECT_GE(loc.weights[k], -1e-12); }
+        EXPECT_NEAR(sum, 1.0, 1e-12);
+        EXPECT_NEAR(glm::length(r - q), 0.0, 1e-12);
+    }
+}
+
+TEST(Delaunay, OutsidePointsAreClampedToTheNearestHullPoint) {
+    const auto p = random_points(400, 6);
+    DelaunayTriangulation dt;
+    dt.build(p.data(), p.size());
+    // Hull triangles from the exported tetrahedra: faces used once.
+    std::map<std::array<std::uint32_t, 3>, int> faces;
+    for (const auto& t : dt.tetrahedra())
+        for (int k = 0; k < 4; ++k) {
+            std::array<std::uint32_t, 3> f;
+            for (int j = 0, m = 0; j < 4; ++j)
+                if (j != k) f[m++] = t[j];
+            std::sort(f.begin(), f.end());
+            ++faces[f];
+        }
+    std::mt19937 rng(2);
+    std::uniform_real_distribution<double> u(-0.5, 1.5);
+    int outside = 0;
+    for (int i = 0; i < 200; ++i) {
+        const glm::dvec3 q(u(rng), u(rng), u(rng));
+        const Location loc = dt.locate(q);
+        if (!loc.clamped) continue;
+        ++outside;
+        double best = INFINITY;
+        for (const auto& [f, count] : faces) {
+            if (count != 1) continue;
+            double w[3];
+            best = std::min(best, detail::closest_on_triangle(&p[f[0]].x, &p[f[1]].x, &p[f[2]].x, &q.x, w));
+        }
+        glm::dvec3 r(0.0);
+        for (int k = 0; k < 4; ++k) r += loc.weights[k] * p[loc.vertices[k]];
+        EXPECT_NEAR(glm::dot(r - q, r - q), best, 1e-12);
+    }
+    EXPECT_GT(outside, 100);
+}

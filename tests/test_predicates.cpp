@@ -1,0 +1,124 @@
+// Exact predicates against 128-bit integer determinants, and the perturbation's contract.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "probeplace/core/predicates.hpp"
+
+using namespace probeplace;
+__extension__ typedef __int128 i128;
+
+namespace {
+
+int sign(i128 x) { return x > 0 ? 1 : (x < 0 ? -1 : 0); }
+
+i128 det3(const i128* a, const i128* b, const i128* c) {
+    return a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0]);
+}
+int orient_oracle(const long* a, const long* b, const long* c, const long* d) {
+    i128 u[3], v[3], w[3];
+    for (int k = 0; k < 3; ++k) { u[k] = b[k] - a[k]; v[k] = c[k] - a[k]; w[k] = d[k] - a[k]; }
+    return sign(det3(u, v, w));
+}
+int insphere_oracle(const long* a, const long* b, const long* c, const long* d, const long* e) {
+    // Inside the circumsphere of positive abcd <=> the lifted determinant is negative.
+    i128 r[4][4];
+    const long* in[4] = {a, b, c, d};
+    for (int i = 0; i < 4; ++i) {
+        for (int k = 0; k < 3; ++k) r[i][k] = in[i][k] - e[k];
+        r[i][3] = r[i][0] * r[i][0] + r[i][1] * r[i][1] + r[i][2] * r[i][2];
+    }
+    i128 det = 0;
+    for (int i = 0; i < 4; ++i) {
+        i128 m[3][3];
+        for (int x = 0, mi = 0; x < 4; ++x) {
+            if (x == i) continue;
+            for (int k = 0; k < 3; ++k) m[mi][k] = r[x][k];
+            ++mi;
+        }
+        const i128 minor = det3(m[0], m[1], m[2]);
+        det += ((i + 3) % 2 == 0 ? 1 : -1) * r[i][3] * minor;
+    }
+    return -sign(det) * orient_oracle(a, b, c, d);
+}
+
+struct Case {
+    long p[5][3];
+};
+
+std::vector<Case> cases(int count, long range, std::uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_int_distribution<long> u(-range, range);
+    std::vector<Case> out(count);
+    for (auto& c : out)
+        for (auto& q : c.p)
+            for (auto& x : q) x = u(rng);
+    return out;
+}
+
+}  // namespace
+
+TEST(Predicates, MatchIntegerOracleOnRandomAndDegenerateInputs) {
+    // range 3: most 5-point sets are degenerate (coplanar or cospherical); range 1e5: generic.
+    for (const long range : {3L, 40L, 100000L}) {
+        for (const Case& c : cases(20000, range, static_cast<std::uint32_t>(range))) {
+            for (const double scale : {1.0, std::ldexp(1.0, -30), std::ldexp(1.0, 20)}) {
+                double d[5][3];
+                for (int i = 0; i < 5; ++i)
+                    for (int k = 0; k < 3; ++k) d[i][k] = static_cast<double>(c.p[i][k]) * scale + (scale > 1 ? 0.0 : 1000.0);
+                // the +1000 offset keeps differences exact while making the raw coordinates large
+                long shifted[5][3];
+                for (int i = 0; i < 5; ++i)
+                    for (int k = 0; k < 3; ++k) shifted[i][k] = c.p[i][k];
+                const int o = orient_oracle(shifted[0], shifted[1], shifted[2], shifted[3]);
+                ASSERT_EQ(orient3d(d[0], d[1], d[2], d[3]), o);
+                if (o == 0) continue;
+                ASSERT_EQ(insphere(d[0], d[1], d[2], d[3], d[4]) * o, insphere_oracle(shifted[0], shifted[1], shifted[2], shifted[3], shifted[4]));
+            }
+        }
+    }
+}
+
+TEST(Predicates, ExactWhenDifferencesAreNotRepresentable) {
+    // Plane x + y + z = 1 through b, c, d; a just below or above it by ~2^-54. Differences such
+    // as 0.5 + 2^-54 - 0 are not doubles, so this exercises the full expansion stage.
+    const double b[3] = {1, 0, 0}, c[3] = {0, 1, 0}, d[3] = {0, 0, 1};
+    const double below[3] = {0.5, 0.5 - std::ldexp(1.0, -54), std::ldexp(1.0, -60)};
+    const double above[3] = {0.5, 0.5 + std::ldexp(1.0, -53), std::ldexp(1.0, -60)};
+    EXPECT_EQ(orient3d(below, b, c, d), 1);
+    EXPECT_EQ(orient3d(above, b, c, d), -1);
+    const double on[3] = {0.5, 0.25, 0.25};
+    EXPECT_EQ(orient3d(on, b, c, d), 0);
+}
+
+TEST(Predicates, DynamicExpansionsAgreeWithFixedOnes) {
+    std::mt19937_64 rng(9);
+    std::uniform_real_distribution<double> u(-1, 1);
+    for (int i = 0; i < 2000; ++i) {
+        double a[3], b[3], c[3];
+        for (int k = 0; k < 3; ++k) { a[k] = u(rng); b[k] = u(rng); c[k] = u(rng); }
+        detail::Fixed<1> fa[3], fb[3], fc[3];
+        detail::Dynamic da[3], db[3], dc[3];
+        for (int k = 0; k < 3; ++k) {
+            fa[k] = detail::fixed(a[k]); fb[k] = detail::fixed(b[k]); fc[k] = detail::fixed(c[k]);
+            da[k].v = {a[k]}; db[k].v = {b[k]}; dc[k].v = {c[k]};
+        }
+        ASSERT_EQ(detail::det3(fa, fb, fc).sign(), detail::det3(da, db, dc).sign());
+    }
+}
+
+TEST(Predicates, PerturbedInsphereIsNeverZeroAndAntisymmetric) {
+    // The 8 corners of a cube are cospherical: unperturbed insphere is 0, perturbed is decided
+    // by lexicographic order, and swapping two vertices flips the sign consistently.
+    const double p[8][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}, {0, 0, 1}, {1, 0, 1}, {0, 1, 1}, {1, 1, 1}};
+    const double* t[4] = {p[0], p[1], p[2], p[4]};
+    ASSERT_GT(orient3d(t[0], t[1], t[2], t[3]), 0);
+    for (int q : {3, 5, 6, 7}) {
+        EXPECT_EQ(insphere(t[0], t[1], t[2], t[3], p[q]), 0);
+        const int s = insphere_perturbed(t[0], t[1], t[2], t[3], p[q]);
+        EXPECT_NE(s, 0);
+        EXPECT_EQ(insphere_perturbed(t[1], t[0], t[2], t[3], p[q]), -s);  // negative tetrahedron
+    }
+    // (1,1,1) is lexicographically largest of the five: perturbed outward.
+    EXPECT_EQ(insphere_perturbed(t[0], t[1], t[2], t[3], p[7]), -1);
+}

@@ -1,0 +1,244 @@
+// The priority-queue simplifier against the exhaustive reference and from-scratch recomputation.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "probeplace/knn.hpp"
+
+using namespace probeplace;
+
+namespace {
+
+struct Scene {
+    std::vector<glm::vec3> probes, points;
+    std::vector<SH2::Coefficients> coefficients;
+};
+
+/// Random probes in a box with a random smooth coefficient field (sums of a few sinusoids).
+Scene random_scene(std::uint32_t seed, std::size_t probes, std::size_t points) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(0, 1);
+    Scene s;
+    for (std::size_t i = 0; i < probes; ++i) s.probes.push_back({u(rng), u(rng), u(rng)});
+    for (std::size_t i = 0; i < points; ++i) s.points.push_back({u(rng), u(rng), u(rng)});
+    float f[4][3][3];
+    for (auto& a : f)
+        for (auto& b : a)
+            for (auto& c : b) c = 0.5f + 3.0f * u(rng);
+    for (const auto& p : s.probes) {
+        SH2::Coefficients c{};
+        for (int k = 0; k < 4; ++k)
+            for (int ch = 0; ch < 3; ++ch)
+                c[k][ch] = (k == 0 ? 3.0f : 0.6f) + (k == 0 ? 1.0f : 0.5f) *
+                           std::sin(f[k][ch][0] * p.x + f[k][ch][1] * p.y * p.y + f[k][ch][2] * p.z);
+        s.coefficients.push_back(c);
+    }
+    return s;
+}
+
+template <class C>
+struct Build {
+    const Scene* scene;
+    double lattice = 0.0;
+    void operator()(const std::vector<std::uint32_t>& ids, C& out) const {
+        std::vector<glm::vec3> q;
+        for (const auto i : ids) q.push_back(scene->probes[i]);
+        if constexpr (std::is_same_v<C, DelaunayConnectivity>) {
+            DelaunayOptions o;
+            o.lattice = lattice;
+            out.build(q.data(), q.size(), o);
+        } else {
+            out.build(q.data(), q.size());
+        }
+        out.attach_points(scene->points.data(), scene->points.size());
+    }
+};
+
+std::vector<std::uint32_t> all_ids(std::size_t n) {
+    std::vector<std::uint32_t> ids(n);
+    for (std::uint32_t i = 0; i < n; ++i) ids[i] = i;
+    return ids;
+}
+
+template <class C>
+struct Run {
+    RemovalRecord queue, exhaustive;
+};
+
+template <class C>
+RemovalRecord run_queue(const Scene& s, const MetricSettings& ms, const SimplifySettings& ss, Metric<SH2>& metric,
+                        const std::uint8_t* pinned = nullptr) {
+    C c;
+    Build<C>{&s}(all_ids(s.probes.size()), c);
+    const auto ref = interpolate_points<SH2>(c, s.coefficients.data());
+    metric = Metric<SH2>(ms);
+    metric.set_reference(ref.data(), ref.size());
+    Simplifier<SH2, C> simplifier(c, s.coefficients.data(), metric, pinned);
+    return simplifier.run(ss);
+}
+
+/// Global error of the kept set, rebuilt from scratch.
+template <class C>
+double from_scratch(const Scene& s, const std::vector<std::uint32_t>& kept, const Metric<SH2>& metric) {
+    C c;
+    Build<C>{&s}(kept, c);
+    std::vector<SH2::Coefficients> k;
+    for (const auto i : kept) k.push_back(s.coefficients[i]);
+    return global_error<SH2>(c, k.data(), metric);
+}
+
+template <class C>
+void eager_equals_exhaustive(const char* name) {
+    for (std::uint32_t seed = 1; seed <= 20; ++seed) {
+        for (const bool chroma : {false, true}) {
+            std::mt19937 rng(seed);
+            const Scene s = random_scene(seed, 40 + rng() % 41, 200 + rng() % 301);
+            MetricSettings ms;
+            ms.weights = chroma ? MetricWeights::chrominance_preset() : MetricWeights::luminance_preset();
+            ms.directions = 16;
+            SimplifySettings ss;
+            ss.target_fraction = 0.5;
+            ss.tolerance_percent = -1;
+            Metric<SH2> metric(ms);
+            const RemovalRecord queue = run_queue<C>(s, ms, ss, metric);
+            const RemovalRecord ex = simplify_exhaustive<SH2, C>(Build<C>{&s}, s.probes.size(), s.coefficients.data(), metric, ss);
+            ASSERT_EQ(queue.order, ex.order) << name << " seed " << seed << (chroma ? " chrominance" : " luminance");
+            ASSERT_EQ(queue.error_after.size(), ex.error_after.size());
+            for (std::size_t i = 0; i < ex.error_after.size(); ++i)
+                ASSERT_NEAR(queue.error_after[i], ex.error_after[i], 1e-6 * std::max(1e-3, ex.error_after[i])) << i;
+        }
+    }
+}
+
+}  // namespace
+
+TEST(Simplifier, EagerQueueEqualsExhaustiveDelaunay) { eager_equals_exhaustive<DelaunayConnectivity>("delaunay"); }
+TEST(Simplifier, EagerQueueEqualsExhaustiveKNearest) { eager_equals_exhaustive<KNearestConnectivity<4>>("knn:4"); }
+
+TEST(Simplifier, ReportedErrorsAreReal) {
+    const Scene s = random_scene(99, 300, 1500);
+    MetricSettings ms;
+    ms.weights = MetricWeights::chrominance_preset();
+    for (const QueueMode mode : {QueueMode::eager, QueueMode::lazy}) {
+        SimplifySettings ss;
+        ss.target_fraction = 0.2;
+        ss.tolerance_percent = -1;
+        ss.mode = mode;
+        Metric<SH2> metric(ms);
+        const RemovalRecord r = run_queue<DelaunayConnectivity>(s, ms, ss, metric);
+        ASSERT_EQ(r.order.size(), 300u - 60u);
+        for (std::size_t k = 10; k <= r.order.size(); k += 10) {
+            const auto kept = apply_prefix(r, k, s.probes.size());
+            EXPECT_EQ(kept.size(), 300u - k);
+            EXPECT_NEAR(from_scratch<DelaunayConnectivity>(s, kept, metric), r.error_after[k - 1], 1e-6 * r.error_after[k - 1] + 1e-9) << k;
+        }
+    }
+}
+
+TEST(Simplifier, StoppingSemantics) {
+    const Scene s = random_scene(7, 200, 800);
+    MetricSettings ms;
+    Metric<SH2> metric(ms);
+    {
+        SimplifySettings ss;
+        ss.target_count = 50;
+        ss.tolerance_percent = -1;
+        const auto r = run_queue<DelaunayConnectivity>(s, ms, ss, metric);
+        EXPECT_EQ(r.stop, StopReason::target);
+        EXPECT_EQ(r.order.size(), 150u);
+    }
+    {
+        SimplifySettings ss;
+        ss.target_fraction = 0.3;
+        ss.tolerance_percent = -1;
+        const auto r = run_queue<KNearestConnectivity<4>>(s, ms, ss, metric);
+        EXPECT_EQ(r.stop, StopReason::target);
+        EXPECT_EQ(r.order.size(), 200u - 60u);
+    }
+    {
+        SimplifySettings ss;
+        ss.tolerance_percent = 0.5;
+        const auto r = run_queue<DelaunayConnectivity>(s, ms, ss, metric);
+        EXPECT_EQ(r.stop, StopReason::tolerance);
+        ASSERT_FALSE(r.order.empty());
+        for (const double e : r.error_after) EXPECT_LE(e, 0.5);
+        // The next removal would have exceeded it: the unlimited run's next error is above.
+        SimplifySettings unlimited;
+        unlimited.target_count = 200 - r.order.size() - 1;
+        unlimited.tolerance_percent = -1;
+        const auto u = run_queue<DelaunayConnectivity>(s, ms, unlimited, metric);
+        ASSERT_EQ(u.order.size(), r.order.size() + 1);
+        EXPECT_GT(u.error_after.back(), 0.5);
+    }
+    {
+        std::vector<std::uint8_t> pinned(200, 1);
+        SimplifySettings ss;
+        ss.target_count = 10;
+        const auto r = run_queue<DelaunayConnectivity>(s, ms, ss, metric, pinned.data());
+        EXPECT_EQ(r.stop, StopReason::no_candidates);
+        EXPECT_TRUE(r.order.empty());
+    }
+    {
+        SimplifySettings ss;
+        ss.target_count = 10;
+        ss.tolerance_percent = -1;
+        ss.progress = [](std::size_t removed, std::size_t, double) { return removed < 5; };
+        const auto r = run_queue<DelaunayConnectivity>(s, ms, ss, metric);
+        EXPECT_EQ(r.stop, StopReason::cancelled);
+        EXPECT_EQ(r.order.size(), 5u);
+    }
+}
+
+TEST(Simplifier, PinnedAndExtremeProbesStay) {
+    const Scene s = random_scene(3, 150, 500);
+    std::vector<std::uint8_t> pinned(150, 0);
+    for (int i = 0; i < 150; i += 10) pinned[i] = 1;
+    MetricSettings ms;
+    Metric<SH2> metric(ms);
+    SimplifySettings ss;
+    ss.target_count = 4;
+    ss.tolerance_percent = -1;
+    const auto r = run_queue<DelaunayConnectivity>(s, ms, ss, metric, pinned.data());
+    DelaunayConnectivity c;
+    Build<DelaunayConnectivity>{&s}(all_ids(150), c);
+    for (const auto p : r.order) {
+        EXPECT_FALSE(pinned[p]);
+        EXPECT_FALSE(c.triangulation().is_extreme(p));
+    }
+    EXPECT_EQ(r.stop, StopReason::no_candidates);
+}
+
+TEST(Simplifier, CriteriaKeepProbesWhereTheirQuantityVaries) {
+    // x in [0, 1): a colour gradient at constant luminance; x in [1, 2]: a grey luminance edge.
+    Scene s;
+    for (int i = 0; i < 16; ++i)
+        for (int j = 0; j < 4; ++j)
+            for (int k = 0; k < 4; ++k) s.probes.push_back({2.0f * i / 15.0f, j / 3.0f, k / 3.0f});
+    std::mt19937 rng(1);
+    std::uniform_real_distribution<float> u(0, 1);
+    for (int i = 0; i < 2000; ++i) s.points.push_back({2.0f * u(rng), u(rng), u(rng)});
+    for (const auto& p : s.probes) {
+        glm::vec3 ycocg(1.0f, 0.0f, 0.0f);
+        if (p.x < 1.0f) ycocg = {1.0f, 0.4f * std::sin(6.0f * p.x + 3.0f * p.y), 0.3f * std::cos(5.0f * p.x)};
+        else ycocg.x = 1.0f + 3.0f / (1.0f + std::exp(-12.0f * (p.x - 1.5f)));
+        SH2::Coefficients c{};
+        c[0] = ycocg_to_rgb(ycocg) / 0.28209479f;
+        s.coefficients.push_back(c);
+    }
+    auto kept_in_gradient = [&](MetricWeights w) {
+        MetricSettings ms;
+        ms.weights = w;
+        Metric<SH2> metric(ms);
+        SimplifySettings ss;
+        ss.target_count = 96;
+        ss.tolerance_percent = -1;
+        const auto r = run_queue<DelaunayConnectivity>(s, ms, ss, metric);
+        int gradient = 0;
+        for (const auto p : apply_prefix(r, r.order.size(), s.probes.size())) gradient += s.probes[p].x < 1.0f;
+        return gradient;
+    };
+    const int luminance = kept_in_gradient(MetricWeights::luminance_preset());
+    const int chrominance = kept_in_gradient(MetricWeights::chrominance_preset());
+    // Same count kept (96): more gradient probes under chrominance, more edge probes under luminance.
+    EXPECT_GT(chrominance, luminance + 5);
+}
