@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include "probeplace/io/probe_set.hpp"
 #include "probeplace/knn.hpp"
@@ -17,7 +18,7 @@ namespace {
 
 std::string dir() {
     static const std::string d = [] {
-        const std::string p = ::testing::TempDir() + "/probeplace_cli_test";
+        const std::string p = ::testing::TempDir() + "/probeplace_cli_test_" + std::to_string(::getpid());
         (void)std::system(("rm -rf '" + p + "' && mkdir -p '" + p + "'").c_str());
         return p;
     }();

@@ -37,6 +37,16 @@ std::vector<glm::dvec3> sphere_points(int r) {
     return p;
 }
 
+/// Integer points with x^2 + y^2 + z^2 <= r^2: concentric cospherical shells, coplanar rows.
+std::vector<glm::dvec3> ball_points(int r) {
+    std::vector<glm::dvec3> p;
+    for (int x = -r; x <= r; ++x)
+        for (int y = -r; y <= r; ++y)
+            for (int z = -r; z <= r; ++z)
+                if (x * x + y * y + z * z <= r * r) p.push_back({double(x), double(y), double(z)});
+    return p;
+}
+
 std::vector<glm::dvec3> snapped(const DelaunayTriangulation& dt) {
     std::vector<glm::dvec3> p(dt.vertex_count());
     for (std::uint32_t i = 0; i < p.size(); ++i) p[i] = dt.position(i);
@@ -160,7 +170,7 @@ TEST(Delaunay, RejectsDuplicatesAndFlatSets) {
 TEST(Delaunay, RemovalSequencesStayDelaunayAndMatchAFreshBuild) {
     struct Input { std::vector<glm::dvec3> points; const char* name; };
     std::vector<Input> inputs = {{random_points(300, 1), "random 300"}, {random_points(120, 2), "random 120"},
-                                 {grid(7, 6, 5), "grid 7x6x5"}, {sphere_points(5), "sphere r=5"}};
+                                 {grid(7, 6, 5), "grid 7x6x5"}, {ball_points(5), "integer ball r=5"}};
     for (auto& in : inputs) {
         DelaunayTriangulation dt;
         dt.build(in.points.data(), in.points.size());

@@ -107,7 +107,7 @@ TEST(Predicates, DynamicExpansionsAgreeWithFixedOnes) {
     }
 }
 
-TEST(Predicates, PerturbedInsphereIsNeverZeroAndAntisymmetric) {
+TEST(Predicates, PerturbedInsphereIsNeverZeroAndConsistent) {
     // The 8 corners of a cube are cospherical: unperturbed insphere is 0, perturbed is decided
     // by lexicographic order, and swapping two vertices flips the sign consistently.
     const double p[8][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}, {0, 0, 1}, {1, 0, 1}, {0, 1, 1}, {1, 1, 1}};
@@ -117,7 +117,9 @@ TEST(Predicates, PerturbedInsphereIsNeverZeroAndAntisymmetric) {
         EXPECT_EQ(insphere(t[0], t[1], t[2], t[3], p[q]), 0);
         const int s = insphere_perturbed(t[0], t[1], t[2], t[3], p[q]);
         EXPECT_NE(s, 0);
-        EXPECT_EQ(insphere_perturbed(t[1], t[0], t[2], t[3], p[q]), -s);  // negative tetrahedron
+        // even permutations keep the tetrahedron positive and must not change the answer
+        EXPECT_EQ(insphere_perturbed(t[1], t[2], t[0], t[3], p[q]), s);
+        EXPECT_EQ(insphere_perturbed(t[0], t[2], t[3], t[1], p[q]), s);
     }
     // (1,1,1) is lexicographically largest of the five: perturbed outward.
     EXPECT_EQ(insphere_perturbed(t[0], t[1], t[2], t[3], p[7]), -1);

@@ -88,7 +88,8 @@ TEST(ProbeSetJson, BadInputNamesTheFileAndPath) {
     std::string huge = j.dump();
     const std::string first = j["positions"][0][0].dump();
     huge.replace(huge.find(first), first.size(), "1e999");
-    EXPECT_NE(error_of(huge).find("/positions/0/0: expected a finite number"), std::string::npos) << error_of(huge);
+    EXPECT_NE(error_of(huge).find("in.json: not a finite number"), std::string::npos) << error_of(huge);
+    EXPECT_NE(error_of(huge).find("1e999"), std::string::npos) << error_of(huge);
     j["positions"][1][2] = nullptr;
     EXPECT_NE(error_of(j.dump()).find("/positions/1/2: expected a number, got null"), std::string::npos);
 }

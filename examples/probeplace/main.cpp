@@ -87,7 +87,7 @@ struct PointSet {
 PointSet read_points(const std::string& path, const std::string& encoding) {
     const std::string text = pp::read_file(path);
     json j;
-    try { j = json::parse(text); } catch (const json::parse_error& e) {
+    try { j = json::parse(text); } catch (const json::exception& e) {
         throw pp::InputError(path + ": not valid JSON: " + e.what());
     }
     pp::detail::JsonReader r{path};

@@ -11,7 +11,8 @@
 ///   static void basis(const glm::dvec3& unit_dir, double* out);  // kCount basis values
 ///   static double irradiance_factor(int k);         // radiance -> irradiance, per coefficient
 ///   static double mean_factor(int k);               // coefficient k's mean over the sphere
-///   static void finish_projection(Coefficients&);   // moments -> coefficients (LSQ solve)
+///   static void finish_projection(const Moments&, Coefficients&);  // moments -> coefficients
+///   // Moments = std::array<glm::dvec3, kCount>: projections accumulate in double precision
 /// };
 /// ```
 /// All other operations (projection, reconstruction, blending, batched evaluation) are free
@@ -88,7 +89,10 @@ struct SphericalHarmonics {
         return l == 0 ? kPi : (l == 1 ? 2.0 * kPi / 3.0 : kPi / 4.0);
     }
     static double mean_factor(int k) { return k == 0 ? 0.28209479177387814347 : 0.0; }
-    static void finish_projection(Coefficients&) {}  // orthonormal: moments are coefficients
+    /// Orthonormal basis: the moments are the coefficients.
+    static void finish_projection(const std::array<glm::dvec3, kCount>& m, Coefficients& c) {
+        for (int k = 0; k < kCount; ++k) c[k] = glm::vec3(m[k]);
+    }
 };
 
 using SH2 = SphericalHarmonics<2>;
@@ -137,15 +141,13 @@ struct AmbientCube {
         }();
         return inverse;
     }
-    static void finish_projection(Coefficients& c) {
+    static void finish_projection(const std::array<glm::dvec3, kCount>& m, Coefficients& c) {
         const auto& inv = inverse_gram();
-        Coefficients out{};
         for (int j = 0; j < 6; ++j) {
             glm::dvec3 sum(0.0);
-            for (int k = 0; k < 6; ++k) sum += inv[j][k] * glm::dvec3(c[k]);
-            out[j] = glm::vec3(sum);
+            for (int k = 0; k < 6; ++k) sum += inv[j][k] * m[k];
+            c[j] = glm::vec3(sum);
         }
-        c = out;
     }
 };
 
@@ -159,6 +161,7 @@ struct IsEncoding<E, std::void_t<decltype(E::kCount), decltype(E::kName), typena
                                                    std::declval<double*>())),
                                  decltype(E::irradiance_factor(0)), decltype(E::mean_factor(0)),
                                  decltype(E::finish_projection(
+                                     std::declval<const std::array<glm::dvec3, static_cast<std::size_t>(E::kCount)>&>(),
                                      std::declval<typename E::Coefficients&>()))>>
     : std::bool_constant<std::is_same_v<typename E::Coefficients,
                                         std::array<glm::vec3, static_cast<std::size_t>(E::kCount)>>> {};
@@ -177,7 +180,7 @@ concept Encoding = is_encoding_v<E>;
     static_assert(::probeplace::is_encoding_v<E>,                                          \
                   "probeplace: " #E " does not satisfy the Encoding interface "            \
                   "(kCount, kName, Coefficients, basis, irradiance_factor, mean_factor, "   \
-                  "finish_projection); see probeplace/core/encodings.hpp")
+                  "finish_projection(moments, out)); see probeplace/core/encodings.hpp")
 
 PROBEPLACE_CHECK_ENCODING(SH2);
 PROBEPLACE_CHECK_ENCODING(SH3);
@@ -188,21 +191,27 @@ PROBEPLACE_CHECK_ENCODING(AmbientCube);
 enum class Quantity { irradiance, radiance };
 
 // ------------------------------------------------------------------ projection
+/// Projection moments b_k = integral L B_k, accumulated in double precision (a bake adds
+/// thousands of samples per probe; float sums would lose the 1e-4 the metric can see).
+template <class E>
+using Moments = std::array<glm::dvec3, static_cast<std::size_t>(E::kCount)>;
+
 /// Monte-Carlo projection: adds weight * radiance * B_k(dir) to the moments. For uniform sphere
 /// sampling with n samples the weight is 4pi/n. Call finish_projection once at the end.
 template <class E>
-void accumulate(typename E::Coefficients& moments, const glm::dvec3& unit_dir,
-                const glm::vec3& radiance, double weight) {
+void accumulate(Moments<E>& moments, const glm::dvec3& unit_dir, const glm::dvec3& radiance,
+                double weight) {
     double b[E::kCount];
     E::basis(unit_dir, b);
-    for (int k = 0; k < E::kCount; ++k)
-        moments[k] += glm::vec3(glm::dvec3(radiance) * (weight * b[k]));
+    for (int k = 0; k < E::kCount; ++k) moments[k] += radiance * (weight * b[k]);
 }
 
-/// Finishes a projection started with accumulate (a no-op for SH, the LSQ solve for the cube).
+/// Coefficients from accumulated moments (identity for SH, the least-squares solve for the cube).
 template <class E>
-void finish_projection(typename E::Coefficients& moments) {
-    E::finish_projection(moments);
+typename E::Coefficients finish_projection(const Moments<E>& moments) {
+    typename E::Coefficients c{};
+    E::finish_projection(moments, c);
+    return c;
 }
 
 // ------------------------------------------------------------------ reconstruction

@@ -41,14 +41,13 @@ inline glm::dvec3 synthetic_room_radiance(const glm::dvec3& x, const glm::dvec3&
 /// (equal weights 4pi/samples), then finishes the projection.
 template <class E, class F>
 typename E::Coefficients project_function(F&& f, std::size_t samples = 1024) {
-    typename E::Coefficients c{};
+    Moments<E> m{};
     const double weight = 4.0 * kPi / static_cast<double>(samples);
     for (std::size_t i = 0; i < samples; ++i) {
         const glm::dvec3 w = fibonacci_direction(i, samples);
-        accumulate<E>(c, w, glm::vec3(f(w)), weight);
+        accumulate<E>(m, w, f(w), weight);
     }
-    finish_projection<E>(c);
-    return c;
+    return finish_projection<E>(m);
 }
 
 /// The synthetic room at x, projected onto E.

@@ -174,7 +174,9 @@ inline ProbeSet parse_probe_set(const std::string& text, const std::string& file
     nlohmann::json j;
     try {
         j = nlohmann::json::parse(text);
-    } catch (const nlohmann::json::parse_error& e) {
+    } catch (const nlohmann::json::out_of_range& e) {  // e.g. 1e999: not a finite double
+        throw InputError(file + ": not a finite number: " + e.what());
+    } catch (const nlohmann::json::exception& e) {
         throw InputError(file + ": not valid JSON: " + e.what());
     }
     if (!j.is_object()) r.fail("", "expected a JSON object");
