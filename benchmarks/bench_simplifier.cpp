@@ -143,6 +143,37 @@ void Simplify_Scale(benchmark::State& state) {
     state.counters["peak_rss_MB"] = double(peak_rss()) / 1e6;
 }
 
+void Simplify_LazyVsEager(benchmark::State& state) {
+    // Quality benchmark for the lazy mode: same input, same tolerance (3%), chrominance.
+    const auto c = grid_case<SH3>(12, 6, 12, 4000);
+    MetricSettings ms;
+    ms.weights = MetricWeights::chrominance_preset();
+    SimplifySettings eager, lazy;
+    lazy.mode = QueueMode::lazy;
+    RemovalRecord e, l;
+    double eager_s = 0, lazy_s = 0;
+    for (auto _ : state) {
+        const auto t0 = std::chrono::steady_clock::now();
+        e = run<SH3, DelaunayConnectivity>(c, ms, eager);
+        const auto t1 = std::chrono::steady_clock::now();
+        l = run<SH3, DelaunayConnectivity>(c, ms, lazy);
+        const auto t2 = std::chrono::steady_clock::now();
+        eager_s = std::chrono::duration<double>(t1 - t0).count();
+        lazy_s = std::chrono::duration<double>(t2 - t1).count();
+    }
+    std::size_t common = 0;
+    while (common < e.order.size() && common < l.order.size() && e.order[common] == l.order[common]) ++common;
+    state.counters["eager_kept"] = double(c.probes.size() - e.order.size());
+    state.counters["lazy_kept"] = double(c.probes.size() - l.order.size());
+    state.counters["eager_error"] = e.error_after.empty() ? 0 : e.error_after.back();
+    state.counters["lazy_error"] = l.error_after.empty() ? 0 : l.error_after.back();
+    state.counters["same_prefix"] = double(common);
+    state.counters["eager_evals"] = double(e.cost_evaluations);
+    state.counters["lazy_evals"] = double(l.cost_evaluations);
+    state.counters["eager_s"] = eager_s;
+    state.counters["lazy_s"] = lazy_s;
+}
+
 void smoke_Office(benchmark::State& state) {
     const auto c = grid_case<SH2>(6, 3, 6, 128);
     MetricSettings ms;
@@ -153,6 +184,7 @@ void smoke_Office(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(Simplify_Office)->Arg(32)->Arg(0)->Unit(benchmark::kMillisecond);
+BENCHMARK(Simplify_LazyVsEager)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(Simplify_QueueVsExhaustive)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(Simplify_Scale)->Args({0, 2})->Args({1, 2})->Args({2, 2})->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(smoke_Office)->Name("smoke/Simplify_Office")->Iterations(2);

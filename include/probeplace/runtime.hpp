@@ -26,6 +26,8 @@
 #include <glm/vec3.hpp>
 #include <glm/geometric.hpp>
 
+#include "probeplace/core/geometry.hpp"
+
 namespace probeplace {
 namespace runtime {
 
@@ -122,8 +124,8 @@ public:
     }
 
 private:
-    static constexpr int kFace[4][3] = {{1, 3, 2}, {0, 2, 3}, {0, 3, 1}, {0, 1, 2}};
     std::array<std::uint32_t, 3> face(std::uint32_t t, int i) const {
+        using detail::kFace;
         return {tets_[t][kFace[i][0]], tets_[t][kFace[i][1]], tets_[t][kFace[i][2]]};
     }
     static double orient(const glm::vec3& a, const glm::vec3& b, const glm::vec3& c, const glm::vec3& d) {
@@ -170,36 +172,10 @@ private:
         }
         return result;
     }
-    /// Nearest point of triangle abc to p as barycentric weights; squared distance returned.
-    static double closest(const glm::vec3& a3, const glm::vec3& b3, const glm::vec3& c3,
-                          const glm::vec3& p3, double* w) {
-        const glm::dvec3 a(a3), b(b3), c(c3), p(p3);
-        const glm::dvec3 ab = b - a, ac = c - a, ap = p - a, bp = p - b, cp = p - c;
-        const double d1 = glm::dot(ab, ap), d2 = glm::dot(ac, ap), d3 = glm::dot(ab, bp),
-                     d4 = glm::dot(ac, bp), d5 = glm::dot(ab, cp), d6 = glm::dot(ac, cp);
-        const double vc = d1 * d4 - d3 * d2, vb = d5 * d2 - d1 * d6, va = d3 * d6 - d5 * d4;
-        auto edge = [&](const glm::dvec3& p0, const glm::dvec3& p1, int i0, int i1) {
-            const glm::dvec3 e = p1 - p0;
-            const double len = glm::dot(e, e);
-            const double t = std::min(1.0, std::max(0.0, len > 0 ? glm::dot(p - p0, e) / len : 0.0));
-            w[0] = w[1] = w[2] = 0.0;
-            w[i0] = 1.0 - t;
-            w[i1] = t;
-        };
-        if (d1 <= 0 && d2 <= 0) { w[0] = 1; w[1] = w[2] = 0; }
-        else if (d3 >= 0 && d4 <= d3) { w[1] = 1; w[0] = w[2] = 0; }
-        else if (d6 >= 0 && d5 <= d6) { w[2] = 1; w[0] = w[1] = 0; }
-        else if (vc <= 0 && d1 >= 0 && d3 <= 0) edge(a, b, 0, 1);
-        else if (vb <= 0 && d2 >= 0 && d6 <= 0) edge(a, c, 0, 2);
-        else if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) edge(b, c, 1, 2);
-        else {
-            const double den = 1.0 / (va + vb + vc);
-            w[1] = vb * den;
-            w[2] = vc * den;
-            w[0] = 1.0 - w[1] - w[2];
-        }
-        const glm::dvec3 q = w[0] * a + w[1] * b + w[2] * c - p;
-        return glm::dot(q, q);
+    /// The library's nearest-point rule (probeplace/core/geometry.hpp), in double precision.
+    static double closest(const glm::vec3& a, const glm::vec3& b, const glm::vec3& c, const glm::vec3& p, double* w) {
+        const double da[3] = {a.x, a.y, a.z}, db[3] = {b.x, b.y, b.z}, dc[3] = {c.x, c.y, c.z}, dp[3] = {p.x, p.y, p.z};
+        return detail::closest_on_triangle(da, db, dc, dp, w);
     }
 
     std::vector<glm::vec3> positions_;

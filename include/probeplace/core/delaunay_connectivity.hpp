@@ -87,22 +87,7 @@ public:
             xyz_[3 * e] = s.x; xyz_[3 * e + 1] = s.y; xyz_[3 * e + 2] = s.z;
         }
         // Locate in Hilbert order so that each walk starts next to its target.
-        std::vector<std::pair<std::uint64_t, std::uint32_t>> order(count);
-        double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
-        for (std::size_t e = 0; e < count; ++e)
-            for (int k = 0; k < 3; ++k) {
-                lo[k] = std::min(lo[k], xyz_[3 * e + k]);
-                hi[k] = std::max(hi[k], xyz_[3 * e + k]);
-            }
-        double extent = 0;
-        for (int k = 0; k < 3; ++k) extent = std::max(extent, hi[k] - lo[k]);
-        const double scale = extent > 0 ? ((1u << 21) - 1) / extent : 0.0;
-        for (std::size_t e = 0; e < count; ++e) {
-            std::uint32_t c[3];
-            for (int k = 0; k < 3; ++k) c[k] = static_cast<std::uint32_t>((xyz_[3 * e + k] - lo[k]) * scale);
-            order[e] = {detail::hilbert_key(c[0], c[1], c[2]), static_cast<std::uint32_t>(e)};
-        }
-        std::sort(order.begin(), order.end());
+        const auto order = detail::hilbert_sorted(xyz_.data(), count);
         const detail::TetMesh& mesh = triangulation_.mesh();
         std::uint32_t hint = mesh.last;
         for (const auto& entry : order) {
@@ -172,6 +157,8 @@ public:
                             shared += (v[j] == face[0]) + (v[j] == face[1]) + (v[j] == face[2]);
                         if (shared == 3) { loc.tet = s; break; }
                     }
+                    if (loc.tet == kNone)
+                        throw Error("DelaunayConnectivity: hull face of a clamped point missing from the hole");
                     for (int j = 0; j < 4; ++j) {
                         loc.vertices[j] = probes_[4 * e + j];
                         loc.weights[j] = weights_[4 * e + j];

@@ -200,7 +200,9 @@ private:
         for (std::size_t j = 0; j < got; ++j)
             sorted[j] = {distance2(e, static_cast<std::uint32_t>(found_ids[j])),
                          static_cast<std::uint32_t>(found_ids[j])};
-        std::sort(sorted, sorted + got);
+        // insertion sort: got <= K + 5 (std::sort here trips GCC 12's -Warray-bounds)
+        for (std::size_t a = 1; a < got; ++a)
+            for (std::size_t b = a; b > 0 && sorted[b] < sorted[b - 1]; --b) std::swap(sorted[b], sorted[b - 1]);
         const int n = static_cast<int>(std::min<std::size_t>(got, kList));
         list_size_[e] = static_cast<std::uint8_t>(n);
         double d2[kList];
