@@ -144,20 +144,25 @@ public:
             tets[t].v[3] = kInfinite;
             made[i + 1] = t;
         }
-        for (int x = 0; x < 5; ++x)
-            for (int i = 0; i < 4; ++i) {
-                std::uint32_t fx[3];
-                for (int k = 0; k < 3; ++k) fx[k] = tets[made[x]].v[kFace[i][k]];
-                std::sort(fx, fx + 3);
-                for (int y = 0; y < 5; ++y) {
+        // Adjacency: face i of the finite tetrahedron faces infinite tetrahedron i + 1 across its
+        // face 3; two infinite tetrahedra share the face through their two common finite vertices.
+        for (int i = 0; i < 4; ++i) {
+            tets[f].n[i] = (made[i + 1] << 2) | 3u;
+            tets[made[i + 1]].n[3] = (f << 2) | static_cast<std::uint32_t>(i);
+        }
+        for (int x = 1; x < 5; ++x)
+            for (int pos = 0; pos < 3; ++pos) {
+                const Tet& tx = tets[made[x]];
+                const std::uint32_t u = tx.v[(pos + 1) % 3], w = tx.v[(pos + 2) % 3];
+                for (int y = 1; y < 5; ++y) {
                     if (y == x) continue;
-                    for (int j = 0; j < 4; ++j) {
-                        std::uint32_t fy[3];
-                        for (int k = 0; k < 3; ++k) fy[k] = tets[made[y]].v[kFace[j][k]];
-                        std::sort(fy, fy + 3);
-                        if (fx[0] == fy[0] && fx[1] == fy[1] && fx[2] == fy[2])
-                            tets[made[x]].n[i] = (made[y] << 2) | static_cast<std::uint32_t>(j);
+                    const Tet& ty = tets[made[y]];
+                    int has = 0, other = -1;
+                    for (int q = 0; q < 3; ++q) {
+                        if (ty.v[q] == u || ty.v[q] == w) ++has;
+                        else other = q;
                     }
+                    if (has == 2) tets[made[x]].n[pos] = (made[y] << 2) | static_cast<std::uint32_t>(other);
                 }
             }
         last = f;
@@ -382,7 +387,8 @@ public:
         detail::TetMesh mesh;
         std::vector<std::uint32_t> ids, stack, local_of;
         std::vector<std::uint64_t> face_keys;
-        std::vector<std::uint32_t> face_values;
+        std::vector<std::uint32_t> face_values, face_stamps;
+        std::uint32_t stamp = 0;  // face_stamps[h] != stamp marks an empty slot (no clearing)
         std::vector<std::uint32_t> boundary;  // per scratch tet face: external neighbour + 1, or 0
     };
 
@@ -543,8 +549,12 @@ public:
         const std::size_t scratch = m.tets.size();
         std::size_t capacity = 64;
         while (capacity < scratch * 8) capacity <<= 1;
-        ws.face_keys.assign(capacity * 2, ~0ull);
-        ws.face_values.assign(capacity, 0);
+        if (ws.face_stamps.size() < capacity || ++ws.stamp == 0) {
+            ws.face_keys.assign(capacity * 2, 0);
+            ws.face_values.assign(capacity, 0);
+            ws.face_stamps.assign(capacity, 0);
+            ws.stamp = 1;
+        }
         const std::size_t mask = capacity - 1;
         auto key_of = [](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
             // rotate so that the smallest id comes first, keeping the cyclic order
@@ -554,7 +564,7 @@ public:
         };
         auto slot_of = [&](const std::array<std::uint64_t, 2>& key) {
             std::size_t h = static_cast<std::size_t>(detail::splitmix64(key[0] ^ (key[1] * 0x9E3779B97F4A7C15ull))) & mask;
-            while (ws.face_keys[2 * h] != ~0ull &&
+            while (ws.face_stamps[h] == ws.stamp &&
                    (ws.face_keys[2 * h] != key[0] || ws.face_keys[2 * h + 1] != key[1]))
                 h = (h + 1) & mask;
             return h;
@@ -568,6 +578,7 @@ public:
                 const std::size_t h = slot_of(key);
                 ws.face_keys[2 * h] = key[0];
                 ws.face_keys[2 * h + 1] = key[1];
+                ws.face_stamps[h] = ws.stamp;
                 ws.face_values[h] = (s << 2) | static_cast<std::uint32_t>(j);
             }
         }
@@ -582,7 +593,7 @@ public:
             const auto key = key_of(tt.v[detail::kFace[i][0]], tt.v[detail::kFace[i][1]],
                                     tt.v[detail::kFace[i][2]]);
             const std::size_t h = slot_of(key);
-            if (ws.face_keys[2 * h] == ~0ull)
+            if (ws.face_stamps[h] != ws.stamp)
                 throw Error("DelaunayTriangulation: hole boundary face missing from the link "
                             "triangulation (vertex " + std::to_string(v) + ")");
             const std::uint32_t sf = ws.face_values[h];
@@ -766,12 +777,17 @@ private:
     /// it is outside the hull of all other points; otherwise it is inside it).
     void compute_extreme_points() {
         Workspace ws;
-        std::vector<std::uint32_t> s, l;
-        for (std::uint32_t v = 0; v < live_.size(); ++v) {
+        std::vector<std::uint32_t> s, l, hull;
+        for (std::uint32_t t = 0; t < mesh_.tets.size(); ++t) {  // hull vertices: those of infinite tets
+            if (mesh_.dead[t] || detail::TetMesh::infinite_index(mesh_.tets[t]) < 0) continue;
+            for (const std::uint32_t w : mesh_.tets[t].v)
+                if (w != kInfinite) hull.push_back(w);
+        }
+        std::sort(hull.begin(), hull.end());
+        hull.erase(std::unique(hull.begin(), hull.end()), hull.end());
+        for (const std::uint32_t v : hull) {
             star(v, s);
-            bool hull = false;
-            link_of_star(v, s, l, &hull);
-            if (!hull) continue;
+            link_of_star(v, s, l, nullptr);
             detail::TetMesh& m = ws.mesh;
             m.clear(xyz_.data());
             std::uint32_t chosen[4];

@@ -51,6 +51,12 @@
 
 #include "probeplace/core/directions.hpp"
 
+#if defined(__GNUC__) || defined(__clang__) || defined(_MSC_VER)
+#define PROBEPLACE_RESTRICT __restrict
+#else
+#define PROBEPLACE_RESTRICT
+#endif
+
 namespace probeplace {
 
 inline constexpr double kPi = 3.14159265358979323846264338327950288;
@@ -329,14 +335,21 @@ public:
     std::size_t size() const { return count_; }
     const std::vector<glm::dvec3>& directions() const { return directions_; }
 
-    /// Writes the quantity in every direction to r[D], g[D], b[D].
-    void evaluate(const typename E::Coefficients& c, Quantity q, float* r, float* g,
-                  float* b) const {
-        const float* m = q == Quantity::radiance ? radiance_.data() : irradiance_.data();
+    /// Writes the quantity in every direction to r[D], g[D], b[D] (distinct buffers).
+    void evaluate(const typename E::Coefficients& c, Quantity q, float* PROBEPLACE_RESTRICT r,
+                  float* PROBEPLACE_RESTRICT g, float* PROBEPLACE_RESTRICT b) const {
+        const float* PROBEPLACE_RESTRICT m = q == Quantity::radiance ? radiance_.data() : irradiance_.data();
         const std::size_t n = count_;
-        for (std::size_t d = 0; d < n; ++d) { r[d] = 0.0f; g[d] = 0.0f; b[d] = 0.0f; }
-        for (int k = 0; k < E::kCount; ++k) {
-            const float* row = m + k * n;
+        {
+            const float cr = c[0].x, cg = c[0].y, cb = c[0].z;
+            for (std::size_t d = 0; d < n; ++d) {
+                r[d] = m[d] * cr;
+                g[d] = m[d] * cg;
+                b[d] = m[d] * cb;
+            }
+        }
+        for (int k = 1; k < E::kCount; ++k) {
+            const float* PROBEPLACE_RESTRICT row = m + k * n;
             const float cr = c[k].x, cg = c[k].y, cb = c[k].z;
             for (std::size_t d = 0; d < n; ++d) {
                 r[d] += row[d] * cr;

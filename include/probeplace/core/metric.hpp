@@ -143,19 +143,40 @@ public:
 
     /// Sum of e over the samples of EP `point` for candidate coefficients c.
     double point_error(std::size_t point, const Coefficients& c) const {
-        float y[MetricSettings::kMaxDirections], co[MetricSettings::kMaxDirections],
-            cg[MetricSettings::kMaxDirections];
-        sample(c, y, co, cg);
-        const float* row = reference_.data() + point * samples_ * 4;
-        const float* ry = row;
-        const float* rco = row + samples_;
-        const float* rcg = row + 2 * samples_;
-        const float* inv = row + 3 * samples_;
-        float sum = 0.0f;
-        for (std::size_t d = 0; d < samples_; ++d)
-            sum += inv[d] * (wy_ * std::fabs(y[d] - ry[d]) + wco_ * std::fabs(co[d] - rco[d]) +
-                             wcg_ * std::fabs(cg[d] - rcg[d]));
-        return static_cast<double>(sum);
+        alignas(64) float r[MetricSettings::kMaxDirections], g[MetricSettings::kMaxDirections],
+            b[MetricSettings::kMaxDirections];
+        if (settings_.directions > 0) {
+            basis_.evaluate(c, settings_.quantity, r, g, b);
+        } else {
+            glm::vec3 m = mean<E>(c);
+            if (settings_.quantity == Quantity::irradiance) m *= static_cast<float>(kPi);
+            r[0] = m.x; g[0] = m.y; b[0] = m.z;
+        }
+        const float* PROBEPLACE_RESTRICT row = reference_.data() + point * samples_ * 4;
+        const float* PROBEPLACE_RESTRICT ry = row;
+        const float* PROBEPLACE_RESTRICT rco = row + samples_;
+        const float* PROBEPLACE_RESTRICT rcg = row + 2 * samples_;
+        const float* PROBEPLACE_RESTRICT inv = row + 3 * samples_;
+        const float wy = wy_, wco = wco_, wcg = wcg_;
+        // Eight interleaved partial sums: a fixed summation order (deterministic) that the
+        // compiler can keep in one vector register.
+        constexpr std::size_t kLanes = 8;
+        float lane[kLanes] = {};
+        const std::size_t n = samples_;
+        std::size_t d = 0;
+        auto term = [&](std::size_t i) {
+            const float rr = std::max(r[i], 0.0f), gg = std::max(g[i], 0.0f), bb = std::max(b[i], 0.0f);
+            const float y = 0.25f * rr + 0.5f * gg + 0.25f * bb;
+            const float co = 0.5f * rr - 0.5f * bb;
+            const float cg = 0.5f * gg - 0.25f * rr - 0.25f * bb;
+            return inv[i] * (wy * std::fabs(y - ry[i]) + wco * std::fabs(co - rco[i]) + wcg * std::fabs(cg - rcg[i]));
+        };
+        for (; d + kLanes <= n; d += kLanes)
+            for (std::size_t l = 0; l < kLanes; ++l) lane[l] += term(d + l);
+        for (; d < n; ++d) lane[d % kLanes] += term(d);
+        double sum = 0.0;
+        for (std::size_t l = 0; l < kLanes; ++l) sum += lane[l];
+        return sum;
     }
 
     /// Converts a sum of point_error values over all EPs into the global error E in percent.

@@ -115,16 +115,27 @@ Fixed<A + B> operator-(const Fixed<A>& a, const Fixed<B>& b) {
 }
 template <int A, int B>
 Fixed<2 * A * B> operator*(const Fixed<A>& a, const Fixed<B>& b) {
-    Fixed<2 * A * B> acc[2];
+    // Ping-pong between the result and one scratch buffer, so that only the live components
+    // are ever copied (returning a whole array would copy up to 9 KB per product).
+    Fixed<2 * A * B> r;
+    if constexpr (A == 1) {  // one pass: scale b by a's single component
+        r.n = scale_expansion(b.n, b.v, a.v[0], r.v);
+        return r;
+    } else if constexpr (B == 1) {
+        r.n = scale_expansion(a.n, a.v, b.v[0], r.v);
+        return r;
+    }
+    Fixed<2 * A * B> scratch;
     Fixed<2 * A> part;
-    int cur = 0;
-    acc[0].n = scale_expansion(a.n, a.v, b.v[0], acc[0].v);
+    Fixed<2 * A * B>* cur = (b.n % 2 == 1) ? &r : &scratch;  // the last write lands in r
+    Fixed<2 * A * B>* other = cur == &r ? &scratch : &r;
+    cur->n = scale_expansion(a.n, a.v, b.v[0], cur->v);
     for (int j = 1; j < b.n; ++j) {
         part.n = scale_expansion(a.n, a.v, b.v[j], part.v);
-        acc[1 - cur].n = expansion_sum(acc[cur].n, acc[cur].v, part.n, part.v, acc[1 - cur].v);
-        cur = 1 - cur;
+        other->n = expansion_sum(cur->n, cur->v, part.n, part.v, other->v);
+        std::swap(cur, other);
     }
-    return acc[cur];
+    return r;
 }
 
 /// A heap expansion for the rare stage 3 (inputs whose differences are not exact).
