@@ -209,14 +209,38 @@ public:
     /// Whether tetrahedron t conflicts with q (q inside its perturbed circumsphere; for an
     /// infinite one, q beyond its hull face, or on its plane and in conflict with the finite
     /// neighbour).
-    bool in_conflict(std::uint32_t t, const double* q) const {
+    bool in_conflict(std::uint32_t t, std::uint32_t qid) const {
         const Tet& tt = tets[t];
+        const double* q = p(qid);
         const int k = infinite_index(tt);
-        if (k < 0) return insphere_perturbed(p(tt.v[0]), p(tt.v[1]), p(tt.v[2]), p(tt.v[3]), q) > 0;
+        if (k < 0) return perturbed_insphere(tt.v, qid) > 0;
         const int o = face_orient(tt, k, q);
         if (o != 0) return o > 0;
-        const Tet& f = tets[tt.n[k] >> 2];
-        return insphere_perturbed(p(f.v[0]), p(f.v[1]), p(f.v[2]), p(f.v[3]), q) > 0;
+        return perturbed_insphere(tets[tt.n[k] >> 2].v, qid) > 0;
+    }
+
+    /// insphere_perturbed of tetrahedron v against vertex qid. Exact-stage answers are cached by
+    /// their five vertex ids: the predicate is alternating in its five points, so one sorted
+    /// entry serves every ordering. Grids hit the exact stage constantly with the same sets.
+    int perturbed_insphere(const std::uint32_t* v, std::uint32_t qid) const {
+        const double* q = p(qid);
+        int s = 0;
+        if (!insphere_filter(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q, s)) {
+            std::uint32_t ids[5] = {v[0], v[1], v[2], v[3], qid};
+            int parity = 0;
+            for (int i = 1; i < 5; ++i)
+                for (int j = i; j > 0 && ids[j] < ids[j - 1]; --j) { std::swap(ids[j], ids[j - 1]); parity ^= 1; }
+            if (cache_.empty()) cache_.assign(kCacheSize, CacheEntry{});
+            std::uint64_t h = 0;
+            for (const std::uint32_t id : ids) h = splitmix64(h ^ id);
+            CacheEntry& entry = cache_[h & (kCacheSize - 1)];
+            if (!(entry.sign != kUnset && std::equal(ids, ids + 5, entry.ids))) {
+                std::copy(ids, ids + 5, entry.ids);
+                entry.sign = static_cast<std::int8_t>(insphere_exact(p(ids[0]), p(ids[1]), p(ids[2]), p(ids[3]), p(ids[4])));
+            }
+            s = parity ? -entry.sign : entry.sign;
+        }
+        return s != 0 ? s : insphere_perturbation(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q);
     }
 
     /// Inserts vertex `id`; returns kNone on success or the id of an existing vertex at the same
@@ -248,7 +272,7 @@ public:
                 const std::uint32_t nb = tets[c].n[i] >> 2;
                 if (visit_[nb] == in) continue;
                 if (visit_[nb] != out) {
-                    if (in_conflict(nb, q)) {
+                    if (in_conflict(nb, id)) {
                         visit_[nb] = in;
                         stack_.push_back(nb);
                         continue;
@@ -345,6 +369,14 @@ public:
     }
 
 private:
+    struct CacheEntry {
+        std::uint32_t ids[5] = {0, 0, 0, 0, 0};
+        std::int8_t sign = 2;
+    };
+    static constexpr std::int8_t kUnset = 2;
+    static constexpr std::size_t kCacheSize = 4096;
+    // Per mesh, so per thread: each scratch mesh belongs to one Workspace.
+    mutable std::vector<CacheEntry> cache_;
     static constexpr std::uint64_t kEmptyKey = ~0ull;
     static constexpr std::uint64_t kTombKey = ~0ull - 1;
     std::vector<std::uint32_t> visit_;

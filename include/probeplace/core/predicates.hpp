@@ -232,10 +232,10 @@ inline int orient3d(const double* a, const double* b, const double* c, const dou
     return det3(du, dv, dw).sign();
 }
 
-/// Exact position of e relative to the circumsphere of the positive tetrahedron abcd:
-/// +1 inside, 0 on, -1 outside (for a negative abcd the sign flips).
-inline int insphere(const double* a, const double* b, const double* c, const double* d,
-                    const double* e) {
+/// Stage 1 of insphere alone: returns true and sets `sign` when the floating-point filter
+/// certifies the answer (the common case); false when the exact stages are needed.
+inline bool insphere_filter(const double* a, const double* b, const double* c, const double* d,
+                            const double* e, int& sign) {
     using namespace detail;
     double p[4][3];
     const double* in[4] = {a, b, c, d};
@@ -255,13 +255,25 @@ inline int insphere(const double* a, const double* b, const double* c, const dou
     const double permanent = lift[0] * perm3[0] + lift[1] * perm3[1] + lift[2] * perm3[2] +
                              lift[3] * perm3[3];
     // det4_lifted is positive for e outside a positive tetrahedron in our orientation.
-    if (std::fabs(det) > kInsphereBound * permanent) return -sign_of(det);
+    if (std::fabs(det) > kInsphereBound * permanent) {
+        sign = -sign_of(det);
+        return true;
+    }
+    return false;
+}
+
+/// Stages 2 and 3 of insphere: the exact sign, always.
+inline int insphere_exact(const double* a, const double* b, const double* c, const double* d,
+                          const double* e) {
+    using namespace detail;
+    const double* in[4] = {a, b, c, d};
     bool exact = true;
-    for (int i = 0; i < 4 && exact; ++i)
-        for (int k = 0; k < 3 && exact; ++k) {
-            double x, t;
-            two_diff(in[i][k], e[k], x, t);
-            exact = t == 0.0;
+    double p[4][3];
+    for (int i = 0; i < 4; ++i)
+        for (int k = 0; k < 3; ++k) {
+            double t;
+            two_diff(in[i][k], e[k], p[i][k], t);
+            exact = exact && t == 0.0;
         }
     if (exact) {
         Fixed<1> f[4][3];
@@ -273,6 +285,16 @@ inline int insphere(const double* a, const double* b, const double* c, const dou
     for (int i = 0; i < 4; ++i)
         for (int k = 0; k < 3; ++k) dd[i][k] = dynamic_diff(in[i][k], e[k]);
     return -det4_lifted(dd[0], dd[1], dd[2], dd[3]).sign();
+}
+
+/// Exact position of e relative to the circumsphere of the positive tetrahedron abcd:
+/// +1 inside, 0 on, -1 outside (for a negative abcd the sign flips). As a function of its five
+/// points it is alternating: swapping any two arguments flips the sign.
+inline int insphere(const double* a, const double* b, const double* c, const double* d,
+                    const double* e) {
+    int s = 0;
+    if (insphere_filter(a, b, c, d, e, s)) return s;
+    return insphere_exact(a, b, c, d, e);
 }
 
 /// Lexicographic (x, y, z) order: the total order the perturbation uses. Depends only on the
@@ -288,12 +310,12 @@ inline bool lexicographic_less(const double* a, const double* b) {
 /// lexicographic_less and the leading non-vanishing monomial of the perturbed determinant
 /// decides (Devillers and Teillaud 2011, section 3): the answer is -1 if e is the largest,
 /// else the orientation of the tetrahedron with e in place of the largest remaining point.
-inline int insphere_perturbed(const double* a, const double* b, const double* c, const double* d,
-                              const double* e) {
-    const int s = insphere(a, b, c, d, e);
-    if (s != 0) return s;
+/// The symbolic perturbation's answer for five exactly cospherical points (see below).
+inline int insphere_perturbation(const double* a, const double* b, const double* c, const double* d,
+                                 const double* e) {
     const double* pts[5] = {a, b, c, d, e};
-    std::sort(pts, pts + 5, [](const double* x, const double* y) { return lexicographic_less(x, y); });
+    for (int i = 1; i < 5; ++i)  // insertion sort by lexicographic order
+        for (int j = i; j > 0 && lexicographic_less(pts[j], pts[j - 1]); --j) std::swap(pts[j], pts[j - 1]);
     for (int i = 4; i > 1; --i) {
         if (pts[i] == e) return -1;
         int o = 0;
@@ -303,6 +325,17 @@ inline int insphere_perturbed(const double* a, const double* b, const double* c,
         if (pts[i] == a && (o = orient3d(e, b, c, d)) != 0) return o;
     }
     return -1;  // unreachable for a non-degenerate abcd
+}
+
+/// insphere with symbolic perturbation: never 0 for distinct points when abcd is a positive
+/// (non-degenerate) tetrahedron. When e is exactly cospherical, the points are sorted by
+/// lexicographic_less and the leading non-vanishing monomial of the perturbed determinant
+/// decides (Devillers and Teillaud 2011, section 3): the answer is -1 if e is the largest,
+/// else the orientation of the tetrahedron with e in place of the largest remaining point.
+inline int insphere_perturbed(const double* a, const double* b, const double* c, const double* d,
+                              const double* e) {
+    const int s = insphere(a, b, c, d, e);
+    return s != 0 ? s : insphere_perturbation(a, b, c, d, e);
 }
 
 }  // namespace probeplace
