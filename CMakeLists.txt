@@ -58,6 +58,7 @@ add_library(probeplace_vdb INTERFACE)
 add_library(probeplace::vdb ALIAS probeplace_vdb)
 set_target_properties(probeplace_vdb PROPERTIES EXPORT_NAME vdb)
 target_link_libraries(probeplace_vdb INTERFACE probeplace_core OpenVDB::openvdb)
+# OpenVDB's headers are not ours to keep -Wpedantic clean; consumers see them as system headers.
 
 add_library(probeplace_all INTERFACE)
 add_library(probeplace::probeplace ALIAS probeplace_all)

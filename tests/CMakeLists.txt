@@ -29,6 +29,9 @@ target_link_libraries(test_simplifier PRIVATE probeplace::knn)
 probeplace_test(test_probe_json cli test_probe_json.cpp)
 target_link_libraries(test_probe_json PRIVATE probeplace::io)
 
+probeplace_test(test_vdb vdb test_vdb.cpp)
+target_link_libraries(test_vdb PRIVATE probeplace::vdb probeplace::io)
+
 if(CGAL_FOUND)
   probeplace_test(test_delaunay_cgal connectivity test_delaunay_cgal.cpp)
   target_link_libraries(test_delaunay_cgal PRIVATE probeplace::core CGAL::CGAL)
@@ -52,7 +55,7 @@ set_tests_properties(consumer_against_installed_package PROPERTIES LABELS core T
 
 if(TARGET probeplace_cli)
   probeplace_test(test_cli cli test_cli.cpp)
-  target_link_libraries(test_cli PRIVATE probeplace::knn probeplace::io)
+  target_link_libraries(test_cli PRIVATE probeplace::knn probeplace::io probeplace::vdb)
   target_compile_definitions(test_cli PRIVATE PROBEPLACE_CLI="$<TARGET_FILE:probeplace_cli>")
   add_dependencies(test_cli probeplace_cli)
 endif()

@@ -10,6 +10,7 @@
 
 #include "probeplace/io/probe_set.hpp"
 #include "probeplace/knn.hpp"
+#include "probeplace/vdb.hpp"
 
 using namespace probeplace;
 using nlohmann::json;
@@ -95,6 +96,26 @@ TEST(Cli, QueueAndExhaustiveAgree) {
     ASSERT_EQ(run("simplify " + small + " -o " + path("q.json") + " --report " + path("q_report.json") + " --target-fraction 0.5 --tolerance -1").code, 0);
     ASSERT_EQ(run("simplify " + small + " -o " + path("x.json") + " --report " + path("x_report.json") + " --target-fraction 0.5 --tolerance -1 --strategy exhaustive").code, 0);
     EXPECT_EQ(load(path("q_report.json"))["removal_order"], load(path("x_report.json"))["removal_order"]);
+}
+
+TEST(Cli, VdbInputAndOutputMatchTheJsonPath) {
+    const std::string json_in = path("rt.json"), vdb_in = path("rt.vdb");
+    ASSERT_EQ(run("synth -o " + json_in + " --grid 4,3,4 --points 200 --encoding ambient_cube").code, 0);
+    ASSERT_EQ(run("synth -o " + vdb_in + " --grid 4,3,4 --points 200 --encoding ambient_cube").code, 0);
+    ASSERT_EQ(run("simplify " + json_in + " -o " + path("rt_out.json") + " --report " + path("rt_j.json")).code, 0);
+    const Result r = run("simplify " + vdb_in + " -o " + path("rt_out.vdb") + " --report " + path("rt_v.json"));
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(load(path("rt_j.json"))["removal_order"], load(path("rt_v.json"))["removal_order"]);
+    const ProbeSet a = read_probe_set(path("rt_out.json")), b = read_probe_set_vdb(path("rt_out.vdb"));
+    EXPECT_EQ(a.positions, b.positions);
+    EXPECT_EQ(a.coefficients, b.coefficients);
+    EXPECT_EQ(a.source_indices, b.source_indices);
+    // A .vdb that is not one fails cleanly.
+    write(path("bad.vdb"), "nope");
+    const Result bad = run("simplify " + path("bad.vdb") + " -o " + path("never.vdb"));
+    EXPECT_NE(bad.code, 0);
+    EXPECT_NE(bad.err.find("bad.vdb"), std::string::npos) << bad.err;
+    EXPECT_FALSE(exists(path("never.vdb")));
 }
 
 TEST(Cli, EvaluateAgreesWithTheLibrary) {

@@ -8,6 +8,7 @@
 #include <probeplace/core.hpp>
 #include <probeplace/io/probe_set.hpp>
 #include <probeplace/knn.hpp>
+#include <probeplace/vdb.hpp>
 
 #include <CLI/CLI.hpp>
 
@@ -37,6 +38,14 @@ struct Options {
     std::size_t point_count = 512;
     std::uint64_t seed = 1;
 };
+
+bool is_vdb(const std::string& path) {
+    return path.size() >= 4 && path.compare(path.size() - 4, 4, ".vdb") == 0;
+}
+/// Probe sets are JSON (text) or .vdb (binary), by extension.
+pp::ProbeSet read_probes(const std::string& path) {
+    return is_vdb(path) ? pp::read_probe_set_vdb(path) : pp::read_probe_set(path);
+}
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -293,9 +302,9 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
     report["peak_memory_bytes"] = peak_memory_bytes();
 
     // Serialise everything first, then write: a failure cannot leave one file without the other.
-    const std::string probes_text = pp::probe_set_json(out).dump() + "\n";
     const std::string report_text = report.dump(2) + "\n";
-    pp::write_file_atomically(o.output, probes_text);
+    if (is_vdb(o.output)) pp::write_probe_set_vdb(o.output, out);
+    else pp::write_file_atomically(o.output, pp::probe_set_json(out).dump() + "\n");
     if (!o.report.empty()) pp::write_file_atomically(o.report, report_text);
     std::printf("%s\n", summary_line.c_str());
     return 0;
@@ -341,7 +350,7 @@ int evaluate(const Options& o, const pp::ProbeSet& in) {
 
 template <class E, class C>
 int error(const Options& o, const pp::ProbeSet& in) {
-    const pp::ProbeSet dense = pp::read_probe_set(o.reference);
+    const pp::ProbeSet dense = read_probes(o.reference);
     if (dense.encoding != in.encoding)
         throw pp::InputError(o.reference + ": /encoding: is \"" + dense.encoding + "\" but " + o.input + " is \"" + in.encoding + "\"");
     if (dense.evaluation_points.empty())
@@ -392,15 +401,11 @@ int dispatch_connectivity(const std::string& command, const Options& o, const pp
 
 int run_on_probes(const std::string& command, const Options& o) {
     const auto t0 = std::chrono::steady_clock::now();
-    if (o.input.size() >= 4 && o.input.compare(o.input.size() - 4, 4, ".vdb") == 0)
-        throw pp::InputError(o.input + ": .vdb probe fields need the OpenVDB layer, which this build does not have yet; use JSON");
-    if (o.output.size() >= 4 && o.output.compare(o.output.size() - 4, 4, ".vdb") == 0)
-        throw pp::InputError(o.output + ": .vdb output needs the OpenVDB layer, which this build does not have yet; use JSON");
     if (o.strategy != "queue" && o.strategy != "exhaustive")
         throw pp::InputError("--strategy: expected queue or exhaustive, got \"" + o.strategy + "\"");
     if (o.mode != "eager" && o.mode != "lazy")
         throw pp::InputError("--mode: expected eager or lazy, got \"" + o.mode + "\"");
-    const pp::ProbeSet in = pp::read_probe_set(o.input);
+    const pp::ProbeSet in = read_probes(o.input);
     const double read_seconds = seconds_since(t0);
     if (in.encoding == "sh2") return dispatch_connectivity<pp::SH2>(command, o, in, read_seconds);
     if (in.encoding == "sh3") return dispatch_connectivity<pp::SH3>(command, o, in, read_seconds);
@@ -438,7 +443,8 @@ int synth(const Options& o) {
     if (o.encoding == "sh2") synth_coefficients<pp::SH2>(s.positions, size, s.coefficients);
     else if (o.encoding == "sh3") synth_coefficients<pp::SH3>(s.positions, size, s.coefficients);
     else synth_coefficients<pp::AmbientCube>(s.positions, size, s.coefficients);
-    pp::write_probe_set(o.output, s);
+    if (is_vdb(o.output)) pp::write_probe_set_vdb(o.output, s);
+    else pp::write_probe_set(o.output, s);
     std::printf("probeplace synth: %zu probes (%dx%dx%d grid) and %zu EPs of the synthetic room, %s -> %s\n",
                 s.positions.size(), n[0], n[1], n[2], s.evaluation_points.size(), o.encoding.c_str(), o.output.c_str());
     return 0;

@@ -13,3 +13,4 @@
 #include "probeplace/core/parallel.hpp"
 #include "probeplace/core/simplifier.hpp"
 #include "probeplace/core/synthetic.hpp"
+#include "probeplace/core/probe_set.hpp"

@@ -6,3 +6,4 @@
 #include "probeplace/runtime.hpp"
 #include "probeplace/knn.hpp"
 #include "probeplace/io/probe_set.hpp"
+#include "probeplace/vdb.hpp"

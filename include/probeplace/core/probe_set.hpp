@@ -1,0 +1,40 @@
+/// @file
+/// @brief ProbeSet: a probe set in memory (positions, coefficients, EPs, reference), the shape
+/// shared by the JSON (io/) and VDB (vdb/) file forms. GLM and the standard library only.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+namespace probeplace {
+
+inline constexpr const char* kProbeSetFormat = "probeplace/probes@1";
+
+/// Coefficients per colour channel of an encoding name, or 0 when the name is unknown.
+inline int coefficient_count(const std::string& encoding) {
+    if (encoding == "sh2") return 4;
+    if (encoding == "sh3") return 9;
+    if (encoding == "ambient_cube") return 6;
+    return 0;
+}
+
+/// A probe set in memory; arrays are flat, floats.
+struct ProbeSet {
+    std::string encoding = "sh3";
+    std::vector<glm::vec3> positions;
+    std::vector<float> coefficients;   ///< positions.size() * 3 * count
+    std::vector<std::uint32_t> pinned;
+    std::vector<glm::vec3> evaluation_points;
+    std::vector<float> reference;      ///< empty, or evaluation_points.size() * 3 * count
+    std::vector<std::array<std::uint32_t, 4>> tetrahedra;
+    std::vector<std::uint32_t> source_indices;
+
+    int count() const { return coefficient_count(encoding); }
+    std::size_t row() const { return static_cast<std::size_t>(3 * count()); }
+};
+
+}  // namespace probeplace

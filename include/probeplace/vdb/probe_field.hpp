@@ -1,0 +1,248 @@
+/// @file
+/// @brief The probe field as OpenVDB: the binary form of `probeplace/probes@1`, a `.vdb` file
+/// that Houdini, Blender and other VDB tools open.
+///
+/// Layout (docs/formats.md):
+/// - grid "probes": an openvdb::points::PointDataGrid, one point per probe, with metadata
+///   `probeplace_format` = "probeplace/probes@1" and `encoding` = "sh2" | "sh3" | "ambient_cube",
+///   and attributes
+///     P             position (voxel-relative, NullCodec: what VDB tools display),
+///     index (int32) the probe's index in the set (VDB stores points by voxel, not in order),
+///     position (Vec3f) the exact float position, for bit-identical round trips,
+///     coefficients (float, stride 3*count) coefficient-major, RGB inside,
+///     pinned (int32) 1 for pinned probes,
+///     source_index (int32, optional) index in the dense input.
+/// - grid "evaluation_points" (optional): one point per EP with P, index, position and, when
+///   the set has a reference, reference (float, stride 3*count).
+/// Tetrahedra are not stored: they are a function of the positions (see delaunay.hpp) and the
+/// JSON form carries them for engines.
+#pragma once
+
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include <unistd.h>
+
+#include <openvdb/openvdb.h>
+#include <openvdb/points/PointConversion.h>
+#include <openvdb/points/PointCount.h>
+#include <openvdb/tools/PointIndexGrid.h>
+
+#include "probeplace/core/error.hpp"
+#include "probeplace/core/probe_set.hpp"
+
+namespace probeplace {
+namespace vdb_detail {
+
+inline openvdb::points::PointDataGrid::Ptr make_points(const std::vector<glm::vec3>& positions,
+                                                       openvdb::tools::PointIndexGrid::Ptr& index_grid) {
+    std::vector<openvdb::Vec3R> p(positions.size());
+    for (std::size_t i = 0; i < p.size(); ++i) p[i] = openvdb::Vec3R(positions[i].x, positions[i].y, positions[i].z);
+    const openvdb::points::PointAttributeVector<openvdb::Vec3R> wrapper(p);
+    const float voxel = positions.size() > 1 ? openvdb::points::computeVoxelSize(wrapper, 8) : 1.0f;
+    const auto transform = openvdb::math::Transform::createLinearTransform(voxel);
+    index_grid = openvdb::tools::createPointIndexGrid<openvdb::tools::PointIndexGrid>(wrapper, *transform);
+    return openvdb::points::createPointDataGrid<openvdb::points::NullCodec, openvdb::points::PointDataGrid>(
+        *index_grid, wrapper, *transform);
+}
+
+template <class T>
+void add_attribute(openvdb::points::PointDataGrid& grid, const openvdb::tools::PointIndexGrid& index,
+                   const std::string& name, const std::vector<T>& values, openvdb::Index stride = 1) {
+    openvdb::points::appendAttribute<T>(grid.tree(), name, T(), stride);
+    openvdb::points::populateAttribute(grid.tree(), index.tree(),  name,
+                                       openvdb::points::PointAttributeVector<T>(values, stride), stride);
+}
+
+/// A point grid with index, position and (when rows is non-empty) a strided float attribute;
+/// `index` receives the point index grid, for adding further attributes in the same order.
+inline openvdb::points::PointDataGrid::Ptr point_grid(const std::vector<glm::vec3>& positions,
+                                                      const std::vector<float>* rows, const char* rows_name,
+                                                      openvdb::Index stride, const std::string& name,
+                                                      openvdb::tools::PointIndexGrid::Ptr& index) {
+    auto grid = make_points(positions, index);
+    std::vector<std::int32_t> ids(positions.size());
+    std::vector<openvdb::Vec3f> exact(positions.size());
+    for (std::size_t i = 0; i < ids.size(); ++i) {
+        ids[i] = static_cast<std::int32_t>(i);
+        exact[i] = openvdb::Vec3f(positions[i].x, positions[i].y, positions[i].z);
+    }
+    add_attribute(*grid, *index, "index", ids);
+    add_attribute(*grid, *index, "position", exact);
+    if (rows && !rows->empty()) add_attribute(*grid, *index, rows_name, *rows, stride);
+    grid->setName(name);
+    return grid;
+}
+
+/// Reads the per-point attributes of a point grid back into input order.
+struct Reader {
+    std::string file, grid_name;
+    const openvdb::points::PointDataGrid* grid;
+
+    [[noreturn]] void fail(const std::string& what) const {
+        throw InputError(file + ": grid \"" + grid_name + "\": " + what);
+    }
+    void require(const std::string& name, const std::string& type, openvdb::Index stride) const {
+        auto leaf = grid->tree().cbeginLeaf();
+        if (!leaf) return;
+        const auto& descriptor = leaf->attributeSet().descriptor();
+        const std::size_t pos = descriptor.find(name);
+        if (pos == openvdb::points::AttributeSet::INVALID_POS) fail("missing attribute \"" + name + "\"");
+        if (descriptor.valueType(pos) != type)
+            fail("attribute \"" + name + "\" has type " + descriptor.valueType(pos) + ", expected " + type);
+        const auto& array = leaf->constAttributeArray(pos);
+        if (array.stride() != stride)
+            fail("attribute \"" + name + "\" has stride " + std::to_string(array.stride()) + ", expected " +
+                 std::to_string(stride));
+    }
+    bool has(const std::string& name) const {
+        auto leaf = grid->tree().cbeginLeaf();
+        return leaf && leaf->attributeSet().descriptor().find(name) != openvdb::points::AttributeSet::INVALID_POS;
+    }
+    /// Calls f(index, leaf, offset) for every point, checking that indices are a permutation.
+    template <class F>
+    void for_each(std::size_t count, F&& f) const {
+        std::vector<std::uint8_t> seen(count, 0);
+        for (auto leaf = grid->tree().cbeginLeaf(); leaf; ++leaf) {
+            openvdb::points::AttributeHandle<std::int32_t> index(leaf->constAttributeArray("index"));
+            for (auto it = leaf->beginIndexOn(); it; ++it) {
+                const std::int32_t i = index.get(*it);
+                if (i < 0 || static_cast<std::size_t>(i) >= count || seen[static_cast<std::size_t>(i)])
+                    fail("attribute \"index\" is not a permutation of 0.." + std::to_string(count) + " (value " +
+                         std::to_string(i) + ")");
+                seen[static_cast<std::size_t>(i)] = 1;
+                f(static_cast<std::size_t>(i), *leaf, *it);
+            }
+        }
+    }
+};
+
+inline std::string string_meta(const openvdb::GridBase& grid, const std::string& key) {
+    const auto meta = grid.getMetadata<openvdb::StringMetadata>(key);
+    return meta ? meta->value() : std::string();
+}
+
+}  // namespace vdb_detail
+
+/// Writes the probe set as `.vdb` (see the file comment), through a temporary file and a
+/// rename. Throws FileError when the file cannot be written.
+inline void write_probe_set_vdb(const std::string& path, const ProbeSet& s) {
+    openvdb::initialize();
+    const openvdb::Index stride = static_cast<openvdb::Index>(s.row());
+    openvdb::GridPtrVec grids;
+    openvdb::tools::PointIndexGrid::Ptr index;
+    auto probes = vdb_detail::point_grid(s.positions, &s.coefficients, "coefficients", stride, "probes", index);
+    {
+        std::vector<std::int32_t> pinned(s.positions.size(), 0);
+        for (const auto p : s.pinned) pinned[p] = 1;
+        vdb_detail::add_attribute(*probes, *index, "pinned", pinned);
+        if (!s.source_indices.empty()) {
+            std::vector<std::int32_t> source(s.source_indices.begin(), s.source_indices.end());
+            vdb_detail::add_attribute(*probes, *index, "source_index", source);
+        }
+    }
+    probes->insertMeta("probeplace_format", openvdb::StringMetadata(kProbeSetFormat));
+    probes->insertMeta("encoding", openvdb::StringMetadata(s.encoding));
+    grids.push_back(probes);
+    if (!s.evaluation_points.empty()) {
+        auto eps = vdb_detail::point_grid(s.evaluation_points, &s.reference, "reference", stride, "evaluation_points", index);
+        grids.push_back(eps);
+    }
+    const std::string temporary = path + ".tmp." + std::to_string(static_cast<long>(::getpid()));
+    try {
+        openvdb::io::File file(temporary);
+        file.write(grids);
+        file.close();
+    } catch (const openvdb::Exception& e) {
+        std::remove(temporary.c_str());
+        throw FileError(path + ": cannot write: " + e.what());
+    }
+    if (std::rename(temporary.c_str(), path.c_str()) != 0) {
+        std::remove(temporary.c_str());
+        throw FileError(path + ": cannot replace the file");
+    }
+}
+
+/// Reads a `.vdb` probe set. Missing grids, attributes of the wrong type or stride, and
+/// indices that are not a permutation give an InputError naming the file, grid and attribute.
+inline ProbeSet read_probe_set_vdb(const std::string& path) {
+    openvdb::initialize();
+    openvdb::GridPtrVecPtr grids;
+    try {
+        openvdb::io::File file(path);
+        file.open();
+        grids = file.getGrids();
+        file.close();
+    } catch (const openvdb::Exception& e) {
+        throw FileError(path + ": cannot read as OpenVDB: " + e.what());
+    }
+    auto find = [&](const std::string& name) -> openvdb::points::PointDataGrid::ConstPtr {
+        for (const auto& g : *grids)
+            if (g->getName() == name) {
+                auto p = openvdb::gridConstPtrCast<openvdb::points::PointDataGrid>(g);
+                if (!p) throw InputError(path + ": grid \"" + name + "\" is not a PointDataGrid");
+                return p;
+            }
+        return nullptr;
+    };
+    const auto probes = find("probes");
+    if (!probes) throw InputError(path + ": no grid named \"probes\"");
+    ProbeSet s;
+    const std::string format = vdb_detail::string_meta(*probes, "probeplace_format");
+    if (format != kProbeSetFormat)
+        throw InputError(path + ": grid \"probes\": metadata probeplace_format is \"" + format + "\", expected \"" +
+                         kProbeSetFormat + "\"");
+    s.encoding = vdb_detail::string_meta(*probes, "encoding");
+    if (coefficient_count(s.encoding) == 0)
+        throw InputError(path + ": grid \"probes\": metadata encoding is \"" + s.encoding +
+                         "\", expected sh2, sh3 or ambient_cube");
+    const openvdb::Index stride = static_cast<openvdb::Index>(s.row());
+    {
+        vdb_detail::Reader r{path, "probes", probes.get()};
+        r.require("index", "int32", 1);
+        r.require("position", "vec3s", 1);
+        r.require("coefficients", "float", stride);
+        r.require("pinned", "int32", 1);
+        const bool has_source = r.has("source_index");
+        if (has_source) r.require("source_index", "int32", 1);
+        const std::size_t n = static_cast<std::size_t>(openvdb::points::pointCount(probes->tree()));
+        s.positions.resize(n);
+        s.coefficients.resize(n * stride);
+        std::vector<std::int32_t> pinned(n, 0), source(n, 0);
+        r.for_each(n, [&](std::size_t i, const openvdb::points::PointDataTree::LeafNodeType& leaf, openvdb::Index offset) {
+            openvdb::points::AttributeHandle<openvdb::Vec3f> pos(leaf.constAttributeArray("position"));
+            openvdb::points::AttributeHandle<float> coeff(leaf.constAttributeArray("coefficients"));
+            openvdb::points::AttributeHandle<std::int32_t> pin(leaf.constAttributeArray("pinned"));
+            const openvdb::Vec3f p = pos.get(offset);
+            s.positions[i] = {p.x(), p.y(), p.z()};
+            for (openvdb::Index k = 0; k < stride; ++k) s.coefficients[i * stride + k] = coeff.get(offset, k);
+            pinned[i] = pin.get(offset);
+            if (has_source) source[i] = openvdb::points::AttributeHandle<std::int32_t>(leaf.constAttributeArray("source_index")).get(offset);
+        });
+        for (std::uint32_t i = 0; i < n; ++i)
+            if (pinned[i]) s.pinned.push_back(i);
+        if (has_source) s.source_indices.assign(source.begin(), source.end());
+    }
+    if (const auto eps = find("evaluation_points")) {
+        vdb_detail::Reader r{path, "evaluation_points", eps.get()};
+        r.require("index", "int32", 1);
+        r.require("position", "vec3s", 1);
+        const bool has_reference = r.has("reference");
+        if (has_reference) r.require("reference", "float", stride);
+        const std::size_t m = static_cast<std::size_t>(openvdb::points::pointCount(eps->tree()));
+        s.evaluation_points.resize(m);
+        if (has_reference) s.reference.resize(m * stride);
+        r.for_each(m, [&](std::size_t i, const openvdb::points::PointDataTree::LeafNodeType& leaf, openvdb::Index offset) {
+            const openvdb::Vec3f p = openvdb::points::AttributeHandle<openvdb::Vec3f>(leaf.constAttributeArray("position")).get(offset);
+            s.evaluation_points[i] = {p.x(), p.y(), p.z()};
+            if (has_reference) {
+                openvdb::points::AttributeHandle<float> ref(leaf.constAttributeArray("reference"));
+                for (openvdb::Index k = 0; k < stride; ++k) s.reference[i * stride + k] = ref.get(offset, k);
+            }
+        });
+    }
+    return s;
+}
+
+}  // namespace probeplace

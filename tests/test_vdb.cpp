@@ -1,0 +1,87 @@
+// The .vdb probe field: bit-identical round trips against the JSON form, and clear errors.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <random>
+
+#include "probeplace/io/probe_set.hpp"
+#include "probeplace/vdb.hpp"
+
+using namespace probeplace;
+
+namespace {
+ProbeSet sample(bool with_optional) {
+    ProbeSet s;
+    s.encoding = "sh3";
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(-20, 20);
+    for (int i = 0; i < 500; ++i) {
+        s.positions.push_back({u(rng), u(rng), u(rng)});
+        for (int k = 0; k < 27; ++k) s.coefficients.push_back(u(rng) * 0.01f);
+    }
+    if (with_optional) {
+        s.pinned = {0, 7, 499};
+        for (std::uint32_t i = 0; i < 500; ++i) s.source_indices.push_back(3 * i + 1);
+        for (int e = 0; e < 300; ++e) {
+            s.evaluation_points.push_back({u(rng), u(rng), u(rng)});
+            for (int k = 0; k < 27; ++k) s.reference.push_back(u(rng));
+        }
+    }
+    return s;
+}
+std::string temp(const std::string& name) { return ::testing::TempDir() + "/" + name; }
+}  // namespace
+
+TEST(VdbProbeField, RoundTripIsBitIdentical) {
+    for (const bool optional : {false, true}) {
+        const ProbeSet s = sample(optional);
+        const std::string path = temp(optional ? "full.vdb" : "plain.vdb");
+        write_probe_set_vdb(path, s);
+        const ProbeSet r = read_probe_set_vdb(path);
+        EXPECT_EQ(r.encoding, s.encoding);
+        ASSERT_EQ(r.positions.size(), s.positions.size());
+        EXPECT_EQ(std::memcmp(r.positions.data(), s.positions.data(), s.positions.size() * sizeof(glm::vec3)), 0);
+        EXPECT_EQ(r.coefficients, s.coefficients);
+        EXPECT_EQ(r.pinned, s.pinned);
+        EXPECT_EQ(r.source_indices, s.source_indices);
+        ASSERT_EQ(r.evaluation_points.size(), s.evaluation_points.size());
+        EXPECT_EQ(std::memcmp(r.evaluation_points.data(), s.evaluation_points.data(), s.evaluation_points.size() * sizeof(glm::vec3)), 0);
+        EXPECT_EQ(r.reference, s.reference);
+        // ...and JSON -> VDB -> JSON gives the same text.
+        EXPECT_EQ(probe_set_json(r).dump(), probe_set_json(s).dump());
+    }
+}
+
+TEST(VdbProbeField, BadFilesGiveClearErrors) {
+    write_file_atomically(temp("not.vdb"), "this is not a vdb file");
+    EXPECT_THROW(read_probe_set_vdb(temp("not.vdb")), FileError);
+    EXPECT_THROW(read_probe_set_vdb(temp("missing.vdb")), FileError);
+    // A VDB file without the probes grid.
+    openvdb::initialize();
+    {
+        auto g = openvdb::FloatGrid::create();
+        g->setName("density");
+        openvdb::io::File(temp("other.vdb")).write({g});
+    }
+    try {
+        read_probe_set_vdb(temp("other.vdb"));
+        FAIL();
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("no grid named \"probes\""), std::string::npos) << e.what();
+    }
+    // A probes grid that lacks an attribute.
+    {
+        openvdb::tools::PointIndexGrid::Ptr index;
+        const std::vector<glm::vec3> p = {{0, 0, 0}, {1, 1, 1}};
+        auto grid = vdb_detail::point_grid(p, nullptr, "coefficients", 27, "probes", index);
+        grid->insertMeta("probeplace_format", openvdb::StringMetadata(kProbeSetFormat));
+        grid->insertMeta("encoding", openvdb::StringMetadata("sh3"));
+        openvdb::io::File(temp("noattr.vdb")).write({grid});
+    }
+    try {
+        read_probe_set_vdb(temp("noattr.vdb"));
+        FAIL();
+    } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("grid \"probes\": missing attribute \"coefficients\""), std::string::npos) << e.what();
+    }
+}
