@@ -4,8 +4,8 @@
 // 9 coefficients x 32 directions x 3 channels = 864 multiply-adds, streaming a 9 x 32 float
 // basis (1152 bytes, L1-resident) and 27 coefficients. With AVX2 FMA (8 lanes, 2 FMA ports)
 // that is 864 / 16 = 54 cycles; the YCoCg difference adds ~32 x 10 flops = 20 cycles of
-// vector work. The FMA-streaming bound is ~54 cycles (~18 ns at 3 GHz); the goal is within 2x:
-// <= 108 cycles, about 36 ns at 3 GHz.
+// vector work. The FMA-streaming bound is ~54 cycles (25.7 ns at this machine's 2.1 GHz); the
+// goal is within 2x: <= 108 cycles, 51 ns at 2.1 GHz.
 #include <benchmark/benchmark.h>
 
 #include <random>

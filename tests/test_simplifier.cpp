@@ -242,3 +242,27 @@ TEST(Simplifier, CriteriaKeepProbesWhereTheirQuantityVaries) {
     // Same count kept (96): more gradient probes under chrominance, more edge probes under luminance.
     EXPECT_GT(chrominance, luminance + 5);
 }
+
+TEST(Simplifier, SameResultForAnyThreadCount) {
+    const Scene s = random_scene(31, 400, 1500);
+    MetricSettings ms;
+    ms.weights = MetricWeights::chrominance_preset();
+    for (const QueueMode mode : {QueueMode::eager, QueueMode::lazy}) {
+        RemovalRecord first;
+        for (const unsigned threads : {1u, 2u, 3u}) {
+            SimplifySettings ss;
+            ss.target_fraction = 0.25;
+            ss.tolerance_percent = -1;
+            ss.mode = mode;
+            ss.threads = threads;
+            Metric<SH2> metric(ms);
+            const RemovalRecord r = run_queue<DelaunayConnectivity>(s, ms, ss, metric);
+            if (threads == 1) {
+                first = r;
+                continue;
+            }
+            EXPECT_EQ(r.order, first.order) << threads;
+            EXPECT_EQ(r.error_after, first.error_after) << threads;  // bit-identical
+        }
+    }
+}

@@ -45,7 +45,9 @@ TEST(VdbProbeField, RoundTripIsBitIdentical) {
         EXPECT_EQ(r.pinned, s.pinned);
         EXPECT_EQ(r.source_indices, s.source_indices);
         ASSERT_EQ(r.evaluation_points.size(), s.evaluation_points.size());
-        EXPECT_EQ(std::memcmp(r.evaluation_points.data(), s.evaluation_points.data(), s.evaluation_points.size() * sizeof(glm::vec3)), 0);
+        if (!s.evaluation_points.empty()) {  // memcmp must not see the null data() of empty vectors
+            EXPECT_EQ(std::memcmp(r.evaluation_points.data(), s.evaluation_points.data(), s.evaluation_points.size() * sizeof(glm::vec3)), 0);
+        }
         EXPECT_EQ(r.reference, s.reference);
         // ...and JSON -> VDB -> JSON gives the same text.
         EXPECT_EQ(probe_set_json(r).dump(), probe_set_json(s).dump());

@@ -102,13 +102,7 @@ public:
     void sample(const Coefficients& c, float* y, float* co, float* cg) const {
         float r[MetricSettings::kMaxDirections], g[MetricSettings::kMaxDirections],
             b[MetricSettings::kMaxDirections];
-        if (settings_.directions > 0) {
-            basis_.evaluate(c, settings_.quantity, r, g, b);
-        } else {
-            glm::vec3 m = mean<E>(c);
-            if (settings_.quantity == Quantity::irradiance) m *= static_cast<float>(kPi);
-            r[0] = m.x; g[0] = m.y; b[0] = m.z;
-        }
+        evaluate_rgb(c, r, g, b);
         for (std::size_t d = 0; d < samples_; ++d) {
             const float rr = std::max(r[d], 0.0f), gg = std::max(g[d], 0.0f),
                         bb = std::max(b[d], 0.0f);
@@ -145,13 +139,7 @@ public:
     double point_error(std::size_t point, const Coefficients& c) const {
         alignas(64) float r[MetricSettings::kMaxDirections], g[MetricSettings::kMaxDirections],
             b[MetricSettings::kMaxDirections];
-        if (settings_.directions > 0) {
-            basis_.evaluate(c, settings_.quantity, r, g, b);
-        } else {
-            glm::vec3 m = mean<E>(c);
-            if (settings_.quantity == Quantity::irradiance) m *= static_cast<float>(kPi);
-            r[0] = m.x; g[0] = m.y; b[0] = m.z;
-        }
+        evaluate_rgb(c, r, g, b);
         const float* PROBEPLACE_RESTRICT row = reference_.data() + point * samples_ * 4;
         const float* PROBEPLACE_RESTRICT ry = row;
         const float* PROBEPLACE_RESTRICT rco = row + samples_;
@@ -185,6 +173,17 @@ public:
     }
 
 private:
+    /// The quantity in every sample direction (or the sphere mean in average mode), unclamped.
+    void evaluate_rgb(const Coefficients& c, float* r, float* g, float* b) const {
+        if (settings_.directions > 0) {
+            basis_.evaluate(c, settings_.quantity, r, g, b);
+        } else {
+            glm::vec3 m = mean<E>(c);
+            if (settings_.quantity == Quantity::irradiance) m *= static_cast<float>(kPi);
+            r[0] = m.x; g[0] = m.y; b[0] = m.z;
+        }
+    }
+
     MetricSettings settings_;
     EvaluationBasis<E> basis_;
     std::size_t samples_ = 1, points_ = 0;
