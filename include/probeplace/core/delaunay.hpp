@@ -86,7 +86,6 @@ public:
     std::vector<std::uint8_t> dead;
     std::vector<std::uint32_t> free_list;
     std::uint32_t last = 0;  // a live tetrahedron near the latest change, used as walk hint
-    std::uint64_t walk_counter = 0;
 
     void clear(const double* coordinates) {
         xyz = coordinates;

@@ -74,7 +74,6 @@ public:
         points_ = count;
         xyz_.resize(3 * count);
         next_.assign(count, kNone);
-        tet_.assign(count, kNone);
         clamped_.assign(count, 0);
         face_.assign(count, {kNone, kNone, kNone});
         probes_.assign(4 * count, kNone);
@@ -192,7 +191,6 @@ public:
         for (std::size_t i = 0; i < trial.points.size(); ++i) {
             const std::uint32_t e = trial.points[i];
             const std::uint32_t t = new_tets_[trial.local_tet[i]];
-            tet_[e] = t;
             next_[e] = head_[t];
             head_[t] = e;
             clamped_[e] = trial.clamped[i];
@@ -206,7 +204,6 @@ public:
 
 private:
     void store(std::uint32_t e, const Location& loc, std::uint32_t t) {
-        tet_[e] = t;
         next_[e] = head_[t];
         head_[t] = e;
         clamped_[e] = loc.clamped ? 1 : 0;
@@ -231,7 +228,7 @@ private:
     DelaunayTriangulation triangulation_;
     std::size_t points_ = 0;
     std::vector<double> xyz_;
-    std::vector<std::uint32_t> head_, next_, tet_;
+    std::vector<std::uint32_t> head_, next_;
     std::vector<std::uint8_t> clamped_;
     std::vector<std::array<std::uint32_t, 3>> face_;
     std::vector<std::uint32_t> probes_;
