@@ -47,7 +47,7 @@ target_link_libraries(probeplace_io INTERFACE probeplace_core nlohmann_json::nlo
 add_library(probeplace_scene INTERFACE)
 add_library(probeplace::scene ALIAS probeplace_scene)
 set_target_properties(probeplace_scene PROPERTIES EXPORT_NAME scene)
-target_link_libraries(probeplace_scene INTERFACE probeplace_core OpenMeshCore OpenMeshTools)
+target_link_libraries(probeplace_scene INTERFACE probeplace_core probeplace_io OpenMeshCore OpenMeshTools)
 
 add_library(probeplace_bake INTERFACE)
 add_library(probeplace::bake ALIAS probeplace_bake)
@@ -92,6 +92,15 @@ function(probeplace_own_target target)
     target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer
                                              -fno-sanitize-recover=undefined)
     target_link_options(${target} PRIVATE -fsanitize=address,undefined)
+  endif()
+endfunction()
+
+# OpenMesh's VectorT leaves its members uninitialised by design, and GCC 12 reports that as
+# -Wmaybe-uninitialized inside OpenMesh's own property code once it is inlined into a target.
+# Targets that include the scene layer silence that one warning; everything else stays on.
+function(probeplace_uses_openmesh target)
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    target_compile_options(${target} PRIVATE -Wno-maybe-uninitialized)
   endif()
 endfunction()
 

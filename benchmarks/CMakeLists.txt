@@ -2,8 +2,12 @@ find_package(benchmark CONFIG REQUIRED)
 find_package(CGAL CONFIG QUIET)
 
 # -O3 -march=native only here: the library itself never requires it.
-add_executable(probeplace_benchmarks bench_main.cpp bench_encodings.cpp bench_delaunay.cpp bench_simplifier.cpp)
-target_link_libraries(probeplace_benchmarks PRIVATE probeplace::knn benchmark::benchmark)
+add_executable(probeplace_benchmarks bench_main.cpp bench_encodings.cpp bench_delaunay.cpp bench_simplifier.cpp
+               bench_bake.cpp)
+target_link_libraries(probeplace_benchmarks PRIVATE probeplace::knn probeplace::bake benchmark::benchmark)
+target_compile_definitions(probeplace_benchmarks PRIVATE
+  PROBEPLACE_SHARED_SCENES_DIR="${PROJECT_SOURCE_DIR}/../shared/scenes")
+probeplace_uses_openmesh(probeplace_benchmarks)
 target_compile_options(probeplace_benchmarks PRIVATE -O3 -march=native)
 probeplace_own_target(probeplace_benchmarks)
 if(CGAL_FOUND)

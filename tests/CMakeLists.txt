@@ -29,6 +29,15 @@ target_link_libraries(test_simplifier PRIVATE probeplace::knn)
 probeplace_test(test_probe_json cli test_probe_json.cpp)
 target_link_libraries(test_probe_json PRIVATE probeplace::io)
 
+probeplace_test(test_scene scene test_scene.cpp)
+target_link_libraries(test_scene PRIVATE probeplace::scene)
+probeplace_test(test_bake bake test_bake.cpp)
+target_link_libraries(test_bake PRIVATE probeplace::bake)
+foreach(_t test_scene test_bake)
+  target_compile_definitions(${_t} PRIVATE PROBEPLACE_SHARED_SCENES_DIR="${PROJECT_SOURCE_DIR}/../shared/scenes")
+  probeplace_uses_openmesh(${_t})
+endforeach()
+
 probeplace_test(test_vdb vdb test_vdb.cpp)
 target_link_libraries(test_vdb PRIVATE probeplace::vdb probeplace::io)
 

@@ -23,6 +23,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
+#include <initializer_list>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -92,6 +93,35 @@ struct JsonReader {
                               std::to_string(limit) + ")");
         return static_cast<std::uint32_t>(v);
     }
+    /// Fails on the first key of object j that is not in `known` (typos must not pass silently).
+    void only_keys(const nlohmann::json& j, const std::string& pointer,
+                   std::initializer_list<const char*> known) const {
+        if (!j.is_object()) fail(pointer, "expected a JSON object, got " + show(j));
+        for (auto it = j.begin(); it != j.end(); ++it) {
+            bool ok = false;
+            for (const char* k : known) ok = ok || it.key() == k;
+            if (!ok) fail(pointer + "/" + it.key(), "unknown key \"" + it.key() + "\"");
+        }
+    }
+    glm::vec3 vec3(const nlohmann::json& j, const std::string& pointer) const {
+        if (!j.is_array() || j.size() != 3) fail(pointer, "expected [x, y, z], got " + show(j));
+        return {number(j[0], pointer + "/0"), number(j[1], pointer + "/1"), number(j[2], pointer + "/2")};
+    }
+    bool boolean(const nlohmann::json& j, const std::string& pointer) const {
+        if (!j.is_boolean()) fail(pointer, "expected true or false, got " + show(j));
+        return j.get<bool>();
+    }
+    std::int64_t integer(const nlohmann::json& j, const std::string& pointer, std::int64_t lo,
+                         std::int64_t hi) const {
+        if (!j.is_number_integer() || j.get<std::int64_t>() < lo || j.get<std::int64_t>() > hi)
+            fail(pointer, "expected an integer in " + std::to_string(lo) + ".." + std::to_string(hi) + ", got " +
+                              show(j));
+        return j.get<std::int64_t>();
+    }
+    const std::string& string(const nlohmann::json& j, const std::string& pointer) const {
+        if (!j.is_string()) fail(pointer, "expected a string, got " + show(j));
+        return j.get_ref<const std::string&>();
+    }
     const nlohmann::json& array(const nlohmann::json& j, const std::string& pointer) const {
         if (!j.is_array()) fail(pointer, "expected an array, got " + show(j));
         return j;
@@ -101,8 +131,7 @@ struct JsonReader {
         std::vector<glm::vec3> out(j.size());
         for (std::size_t i = 0; i < j.size(); ++i) {
             const std::string p = pointer + "/" + std::to_string(i);
-            if (!j[i].is_array() || j[i].size() != 3) fail(p, "expected [x, y, z], got " + show(j[i]));
-            out[i] = {number(j[i][0], p + "/0"), number(j[i][1], p + "/1"), number(j[i][2], p + "/2")};
+            out[i] = vec3(j[i], p);
         }
         return out;
     }
@@ -155,14 +184,8 @@ inline ProbeSet parse_probe_set(const std::string& text, const std::string& file
     } catch (const nlohmann::json::exception& e) {
         throw InputError(file + ": not valid JSON: " + e.what());
     }
-    if (!j.is_object()) r.fail("", "expected a JSON object");
-    static const char* known[] = {"format", "encoding", "positions", "coefficients", "pinned",
-                                  "evaluation_points", "reference", "tetrahedra", "source_indices"};
-    for (auto it = j.begin(); it != j.end(); ++it) {
-        bool ok = false;
-        for (const char* k : known) ok = ok || it.key() == k;
-        if (!ok) r.fail("/" + it.key(), "unknown key \"" + it.key() + "\"");
-    }
+    r.only_keys(j, "", {"format", "encoding", "positions", "coefficients", "pinned", "evaluation_points",
+                        "reference", "tetrahedra", "source_indices"});
     if (!j.contains("format") || j["format"] != kProbeSetFormat)
         r.fail("/format", std::string("expected \"") + kProbeSetFormat + "\", got " +
                               (j.contains("format") ? r.show(j["format"]) : std::string("nothing")));

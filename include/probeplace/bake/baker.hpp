@@ -1,0 +1,229 @@
+/// @file
+/// @brief Bakes probes (and ground truth at arbitrary points): incident radiance at each point,
+/// path traced with Embree and projected onto an encoding, in parallel with TBB.
+///
+/// Sampling: `samples` directions per point in `batches` equal batches. Each batch walks the R2
+/// sequence for directions and R5 for the probe's light sample with its own Cranley-Patterson rotation, so the batches are independent randomised
+/// QMC estimates; the result is their mean and the noise estimate is the standard error of the
+/// mean radiance (the DC term) across batches, relative to that mean. (The plain per-sample
+/// variance would overstate the error of a stratified estimate by orders of magnitude.)
+/// Every random number is keyed by (seed, point index, sample index): the output is
+/// bit-identical for any thread count.
+#pragma once
+
+#include <atomic>
+#include <cmath>
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <mutex>
+#include <vector>
+
+#include <glm/geometric.hpp>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include "probeplace/bake/path_tracer.hpp"
+#include "probeplace/core/encodings.hpp"
+#include "probeplace/core/error.hpp"
+
+namespace probeplace {
+
+/// Progress callback: (done, total); return false to cancel (the bake then throws Cancelled).
+using BakeProgress = std::function<bool(std::size_t done, std::size_t total)>;
+
+struct BakeOptions {
+    unsigned threads = 0;     ///< 0 = TBB's default (all cores)
+    BakeProgress progress;    ///< may be empty
+    std::vector<RecordedRay>* ray_log = nullptr;  ///< records every ray; only with threads = 1
+};
+
+/// Per-point bake output; coefficients are rows of 3 * E::kCount floats as in ProbeSet.
+struct BakeResult {
+    std::vector<glm::vec3> positions;   ///< after the virtual offset (equal to the input otherwise)
+    std::vector<float> coefficients;
+    std::vector<float> noise;           ///< relative standard error of the mean radiance
+    std::vector<float> validity;        ///< fraction of first hits on back faces (at the final position)
+    std::vector<std::uint8_t> valid;    ///< validity <= threshold
+    std::vector<std::uint8_t> offset;   ///< 1 where the virtual offset moved the point
+    std::uint64_t rays = 0;
+};
+
+namespace detail {
+
+/// Low-discrepancy dimensions per probe sample: the direction (2), then the probe's light sample
+/// (emitter choice and point: 3; sun disc: 2). Path vertices use the random stream: stratifying
+/// the first bounce with further R_d dimensions measured worse (1.0% vs 0.5% mean noise on the
+/// Cornell box), as the Kronecker dimensions correlate with the direction's.
+/// Directions take R2 itself (the best 2-D Kronecker lattice); the light sample takes R5.
+inline constexpr int kProbeDimensions = 7;
+inline const KroneckerSequence<2>& direction_sequence() {
+    static const KroneckerSequence<2> sequence;
+    return sequence;
+}
+inline const KroneckerSequence<5>& light_sequence() {
+    static const KroneckerSequence<5> sequence;
+    return sequence;
+}
+
+template <class E>
+struct PointBake {
+    typename E::Coefficients coefficients{};
+    double noise = 0.0;
+    double validity = 0.0;
+    glm::dvec3 back_direction{0.0};  // sum of back-face hit directions, weighted 1/d^2
+    double nearest_back = 0.0;
+    glm::dvec3 nearest_back_direction{0.0};
+};
+
+template <class E>
+PointBake<E> bake_point(const PathTracer& tracer, const glm::dvec3& x, std::uint64_t index,
+                        const BakeSettings& settings, TraceContext& context) {
+    const int batches = settings.batches;
+    const int per_batch = settings.samples / batches;
+    PointBake<E> out;
+    Moments<E> total{};
+    for (auto& m : total) m = glm::dvec3(0.0);
+    std::vector<double> batch_mean(static_cast<std::size_t>(batches), 0.0);
+
+    // Point and spot lights are deterministic: added once to every batch.
+    Moments<E> delta{};
+    for (auto& m : delta) m = glm::dvec3(0.0);
+    double delta_mean = 0.0;
+    if (!settings.indirect_only)
+        tracer.delta_lights(x, context, [&](const glm::dvec3& w, const glm::dvec3& e) {
+            accumulate<E>(delta, w, e, 1.0);
+            delta_mean += PathTracer::luminance(e) / (4.0 * kPi);
+        });
+
+    std::size_t back_hits = 0;
+    out.nearest_back = std::numeric_limits<double>::infinity();
+    for (int b = 0; b < batches; ++b) {
+        RandomStream shift_rng(settings.seed, index, 0xB47C0000ull + static_cast<std::uint64_t>(b));
+        double shift[kProbeDimensions], u[kProbeDimensions];
+        for (double& v : shift) v = shift_rng.uniform();
+        Moments<E> m{};
+        for (auto& v : m) v = glm::dvec3(0.0);
+        double mean = 0.0;
+        const double weight = 1.0 / per_batch;
+        for (int s = 0; s < per_batch; ++s) {
+            const std::uint64_t sample = static_cast<std::uint64_t>(b) * per_batch + s;
+            RandomStream rng(settings.seed, index, sample);
+            direction_sequence().point(static_cast<std::uint64_t>(s), shift, u);
+            light_sequence().point(static_cast<std::uint64_t>(s), shift + 2, u + 2);
+            const glm::dvec3 w = uniform_sphere({u[0], u[1]});
+            FirstHit first;
+            const glm::dvec3 l = tracer.trace(x, w, rng, settings, context, &first);
+            accumulate<E>(m, w, l, 4.0 * kPi * weight);
+            mean += PathTracer::luminance(l) * weight;
+            if (first.back_face) {
+                ++back_hits;
+                // 1/d^2 weights: inside a solid every ray ends on a back face, and the nearest
+                // wall (the way out) must dominate the sum.
+                out.back_direction += w / std::max(first.distance * first.distance, 1e-12);
+                if (first.distance < out.nearest_back) {
+                    out.nearest_back = first.distance;
+                    out.nearest_back_direction = w;
+                }
+            }
+            if (!settings.indirect_only)
+                tracer.sample_probe_lights(x, u + 2, context, [&](const glm::dvec3& dir, const glm::dvec3& value) {
+                    accumulate<E>(m, dir, value, weight);
+                    mean += PathTracer::luminance(value) * weight / (4.0 * kPi);
+                });
+        }
+        for (int k = 0; k < E::kCount; ++k) total[k] += (m[k] + delta[k]) / double(batches);
+        batch_mean[static_cast<std::size_t>(b)] = mean + delta_mean;
+    }
+    out.coefficients = finish_projection<E>(total);
+    double mean = 0.0, var = 0.0;
+    for (double v : batch_mean) mean += v / batches;
+    for (double v : batch_mean) var += (v - mean) * (v - mean) / (batches - 1);
+    out.noise = mean > 0.0 ? std::sqrt(var / batches) / mean : 0.0;
+    out.validity = static_cast<double>(back_hits) / (static_cast<double>(per_batch) * batches);
+    return out;
+}
+
+}  // namespace detail
+
+/// Bakes encoding E at each of `points`. With settings.virtual_offset, a point whose validity
+/// exceeds the threshold is moved out through the back faces it sees (along the dominant
+/// back-face direction, the 1/d^2-weighted mean of the back-face hit directions, or the nearest back-face hit when that ray does not leave through a back
+/// face) by the hit distance plus the bias, and baked again there. Throws InputError for bad
+/// settings and Cancelled when the progress callback returns false.
+template <class E>
+BakeResult bake_points(const PathTracer& tracer, const std::vector<glm::vec3>& points,
+                       const BakeSettings& settings, const BakeOptions& options = {}) {
+    PROBEPLACE_CHECK_ENCODING(E);
+    if (settings.batches < 2) throw InputError("bake: batches must be at least 2, got " + std::to_string(settings.batches));
+    if (settings.samples < settings.batches)
+        throw InputError("bake: samples (" + std::to_string(settings.samples) + ") must be at least batches (" +
+                         std::to_string(settings.batches) + ")");
+    if (settings.bounces < 0) throw InputError("bake: bounces must not be negative");
+    if (options.ray_log && options.threads != 1) throw InputError("bake: a ray log needs threads = 1");
+    const std::size_t n = points.size();
+    const std::size_t row = 3 * static_cast<std::size_t>(E::kCount);
+    BakeResult result;
+    result.positions = points;
+    result.coefficients.assign(n * row, 0.0f);
+    result.noise.assign(n, 0.0f);
+    result.validity.assign(n, 0.0f);
+    result.valid.assign(n, 1);
+    result.offset.assign(n, 0);
+    const double bias = settings.virtual_offset_bias > 0.0f ? double(settings.virtual_offset_bias) : 1e-3 * tracer.diagonal();
+
+    std::atomic<std::uint64_t> rays{0};
+    std::atomic<std::size_t> done{0};
+    std::atomic<bool> cancelled{false};
+    std::mutex progress_mutex;
+    const auto body = [&](const tbb::blocked_range<std::size_t>& range) {
+        TraceContext context;
+        context.log = options.ray_log;
+        for (std::size_t i = range.begin(); i != range.end() && !cancelled.load(std::memory_order_relaxed); ++i) {
+            glm::dvec3 x(points[i]);
+            auto baked = detail::bake_point<E>(tracer, x, i, settings, context);
+            if (settings.virtual_offset && baked.validity > settings.validity_threshold) {
+                glm::dvec3 dir = glm::length(baked.back_direction) > 0.0 ? glm::normalize(baked.back_direction)
+                                                                         : baked.nearest_back_direction;
+                const PathTracer::Hit h = tracer.intersect(x, dir, context);
+                double distance = 0.0;
+                if (h.hit && glm::dot(dir, glm::dvec3(tracer.scene().normal(h.triangle))) > 0.0) {
+                    distance = h.t;
+                } else if (std::isfinite(baked.nearest_back)) {
+                    dir = baked.nearest_back_direction;
+                    distance = baked.nearest_back;
+                }
+                if (distance > 0.0) {
+                    x += dir * (distance + bias);
+                    baked = detail::bake_point<E>(tracer, x, i, settings, context);
+                    result.offset[i] = 1;
+                    result.positions[i] = glm::vec3(x);
+                }
+            }
+            for (int k = 0; k < E::kCount; ++k)
+                for (int c = 0; c < 3; ++c) result.coefficients[i * row + 3 * k + c] = baked.coefficients[k][c];
+            result.noise[i] = static_cast<float>(baked.noise);
+            result.validity[i] = static_cast<float>(baked.validity);
+            result.valid[i] = baked.validity <= settings.validity_threshold ? 1 : 0;
+            const std::size_t finished = done.fetch_add(1) + 1;
+            if (options.progress) {
+                std::lock_guard<std::mutex> lock(progress_mutex);
+                if (!cancelled && !options.progress(finished, n)) cancelled = true;
+            }
+        }
+        rays += context.rays;
+    };
+    const auto run = [&] { tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1), body); };
+    if (options.threads > 0) {
+        tbb::task_arena arena(static_cast<int>(options.threads));
+        arena.execute(run);
+    } else {
+        run();
+    }
+    if (cancelled) throw Cancelled();
+    result.rays = rays.load();
+    return result;
+}
+
+}  // namespace probeplace
