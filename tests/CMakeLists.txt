@@ -38,6 +38,10 @@ foreach(_t test_scene test_bake)
   probeplace_uses_openmesh(${_t})
 endforeach()
 
+probeplace_test(test_placement vdb test_placement.cpp)
+target_link_libraries(test_placement PRIVATE probeplace::vdb probeplace::scene)
+probeplace_uses_openmesh(test_placement)
+
 probeplace_test(test_vdb vdb test_vdb.cpp)
 target_link_libraries(test_vdb PRIVATE probeplace::vdb probeplace::io)
 

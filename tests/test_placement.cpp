@@ -1,0 +1,230 @@
+// Placement and EP scatter against brute force: grid counts from the spacing, Poisson-disk
+// minimum distance (all pairs) and maximality (random probes of the volume), culling against
+// exact point-triangle distances, scatter uniformity (chi-square), and the walkable band checked
+// with vertical rays cast by brute force over the triangles.
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <glm/geometric.hpp>
+#include <openvdb/tools/LevelSetSphere.h>
+
+#include "probeplace/core/placement.hpp"
+#include "probeplace/scene/builtin.hpp"
+#include "probeplace/vdb/placement.hpp"
+
+using namespace probeplace;
+
+namespace {
+
+double distance_to_scene(const Scene& s, const glm::dvec3& q) {  // brute force over all triangles
+    double best = 1e300;
+    for (const auto& t : s.triangles) {
+        const glm::dvec3 a(s.vertices[t[0]]), b(s.vertices[t[1]]), c(s.vertices[t[2]]);
+        double w[3];
+        best = std::min(best, std::sqrt(detail::closest_on_triangle(&a.x, &b.x, &c.x, &q.x, w)));
+    }
+    return best;
+}
+
+/// Distance down to the first triangle below q and whether it faces up (Moller-Trumbore on -y).
+bool first_below(const Scene& s, const glm::dvec3& q, double& gap, bool& up) {
+    gap = 1e300;
+    for (std::size_t i = 0; i < s.triangles.size(); ++i) {
+        const auto& t = s.triangles[i];
+        const glm::dvec3 a(s.vertices[t[0]]), e1 = glm::dvec3(s.vertices[t[1]]) - a, e2 = glm::dvec3(s.vertices[t[2]]) - a;
+        const glm::dvec3 d(0, -1, 0), p = glm::cross(d, e2);
+        const double det = glm::dot(e1, p);
+        if (std::fabs(det) < 1e-12) continue;
+        const glm::dvec3 o = q - a;
+        const double u = glm::dot(o, p) / det;
+        const glm::dvec3 qv = glm::cross(o, e1);
+        const double v = glm::dot(d, qv) / det, t_hit = glm::dot(e2, qv) / det;
+        if (u < 0 || v < 0 || u + v > 1 || t_hit <= 0 || t_hit >= gap) continue;
+        gap = t_hit;
+        up = glm::normalize(glm::dvec3(s.normal(i))).y > 0.7;
+    }
+    return gap < 1e300;
+}
+
+std::vector<PlacementBox> boxes_of(const Scene& s) {
+    std::vector<PlacementBox> out;
+    for (const auto& b : s.probe_volumes) out.push_back({b.min, b.max});
+    return out;
+}
+
+}  // namespace
+
+TEST(Placement, GridCountsAndPositionsFollowFromSpacing) {
+    // x: extent 1.0 / 0.25 -> 5 points from 0; y: 2.1 / 0.25 = 8.4 -> 9 points, margin 0.05 each side.
+    const auto p = place_grid({{{0, 0, 0}, {1.0f, 2.1f, 0.5f}}}, 0.25);
+    ASSERT_EQ(p.size(), 5u * 9u * 3u);
+    for (std::size_t n = 0; n < p.size(); ++n) {
+        const std::size_t i = n / 27, j = (n / 3) % 9, k = n % 3;
+        EXPECT_NEAR(p[n].x, 0.25 * i, 1e-6);
+        EXPECT_NEAR(p[n].y, 0.05 + 0.25 * j, 1e-6);
+        EXPECT_NEAR(p[n].z, 0.25 * k, 1e-6);
+    }
+    EXPECT_EQ(place_grid({{{0, 0, 0}, {0.1f, 0.1f, 0.1f}}}, 1.0).size(), 1u);  // a box smaller than the spacing: its centre
+    EXPECT_THROW(place_grid({{{0, 0, 0}, {1, 1, 1}}}, 0.0), InputError);
+    EXPECT_THROW(place_grid({{{0, 0, 0}, {1, 1, 1}}}, -1.0), InputError);
+    EXPECT_THROW(place_grid({}, 1.0), InputError);
+    EXPECT_THROW(place_grid({{{0, 0, 0}, {0, 1, 1}}}, 0.5), InputError);
+}
+
+TEST(Placement, JitteredGridStaysInItsCellsAndIsDeterministic) {
+    const std::vector<PlacementBox> box = {{{0, 0, 0}, {2, 1, 1}}};
+    const auto grid = place_grid(box, 0.2);
+    const auto a = place_jittered_grid(box, 0.2, 1.0, 5), b = place_jittered_grid(box, 0.2, 1.0, 5);
+    ASSERT_EQ(a.size(), grid.size());
+    EXPECT_EQ(a, b);
+    EXPECT_NE(a, place_jittered_grid(box, 0.2, 1.0, 6));
+    double moved = 0.0;
+    for (std::size_t i = 0; i < a.size(); ++i)
+        for (int k = 0; k < 3; ++k) {
+            EXPECT_LE(std::fabs(a[i][k] - grid[i][k]), 0.1f + 1e-6f);
+            moved += std::fabs(a[i][k] - grid[i][k]) / (3.0 * a.size());
+        }
+    EXPECT_NEAR(moved, 0.05, 0.01);  // mean |U(-0.1, 0.1)| = 0.05 (clamping at the faces lowers it a little)
+}
+
+TEST(Placement, PoissonDiskKeepsTheMinimumDistanceAndIsMaximal) {
+    const std::vector<PlacementBox> boxes = {{{0, 0, 0}, {1.5f, 1, 1}}, {{1.5f, 0, 0}, {2, 0.5f, 0.5f}}};
+    const double r = 0.2;
+    const auto p = place_poisson_disk(boxes, r, 11);
+    ASSERT_GT(p.size(), 100u);
+    for (std::size_t i = 0; i < p.size(); ++i)
+        for (std::size_t j = i + 1; j < p.size(); ++j)
+            ASSERT_GE(glm::distance(glm::dvec3(p[i]), glm::dvec3(p[j])), r * (1.0 - 1e-6)) << i << " " << j;
+    // Maximal: no random point of the volume is r away from every sample (it would fit).
+    std::mt19937 random(3);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    int fits = 0;
+    for (int n = 0; n < 20000; ++n) {
+        const auto& b = boxes[n % 2];
+        const glm::dvec3 q(b.min.x + u(random) * (b.max.x - b.min.x), b.min.y + u(random) * (b.max.y - b.min.y),
+                           b.min.z + u(random) * (b.max.z - b.min.z));
+        double nearest = 1e300;
+        for (const auto& s : p) nearest = std::min(nearest, glm::distance(q, glm::dvec3(s)));
+        fits += nearest >= r;
+    }
+    EXPECT_EQ(fits, 0);
+    EXPECT_EQ(p, place_poisson_disk(boxes, r, 11));
+}
+
+TEST(Placement, CullingKeepsOnlyProbesFarFromEveryTriangle) {
+    const Scene s = builtin_scene("cornell-box");
+    const auto dense = place_grid(boxes_of(s), 0.1);
+    const double min_distance = 0.08;
+    const DistanceField field = scene_distance_field(s, 0.02, 0.2);
+    CullReport report;
+    const auto kept = cull_probes(dense, field, min_distance, false, report);
+    EXPECT_EQ(report.input, dense.size());
+    EXPECT_EQ(report.kept + report.dropped_near_surface, dense.size());
+    EXPECT_GT(report.dropped_near_surface, 0u);
+    EXPECT_EQ(kept.size(), report.kept_indices.size());
+    std::size_t brute_force_far = 0;
+    for (const auto& q : dense) brute_force_far += distance_to_scene(s, glm::dvec3(q)) >= min_distance;
+    for (const auto& q : kept) ASSERT_GE(distance_to_scene(s, glm::dvec3(q)), min_distance);
+    // The lower bound is conservative by at most about two voxel diagonals: few far probes are lost.
+    EXPECT_GE(kept.size(), brute_force_far * 9 / 10);
+    CullReport moved_report;
+    const auto volumes = boxes_of(s);
+    const auto moved = cull_probes(dense, field, min_distance, true, moved_report, &volumes);
+    EXPECT_GT(moved_report.moved, 0u);
+    EXPECT_GE(moved.size(), kept.size());
+    for (const auto& q : moved) ASSERT_GE(distance_to_scene(s, glm::dvec3(q)), min_distance);
+}
+
+TEST(Scatter, CountExactPointsInActiveVoxelsUniformDensity) {
+    const Scene s = builtin_scene("cornell-box");
+    const DistanceField field = scene_distance_field(s, 0.05, 0.3);
+    OccupancySettings settings;
+    settings.voxel_size = 0.1;
+    settings.clearance = 0.1;
+    const auto mask = evaluation_occupancy(s, field, boxes_of(s), settings);
+    ASSERT_GT(mask->activeVoxelCount(), 1000u);
+    const std::size_t count = 30000;
+    const auto points = scatter_points(*mask, count, 9);
+    ASSERT_EQ(points.size(), count);
+    EXPECT_EQ(points, scatter_points(*mask, count, 9));
+    std::map<openvdb::Coord, int> per_voxel;
+    auto accessor = mask->getConstAccessor();
+    for (const auto& p : points) {
+        const openvdb::Coord c = mask->transform().worldToIndexCellCentered(openvdb::Vec3d(p.x, p.y, p.z));
+        ASSERT_TRUE(accessor.isValueOn(c));
+        ++per_voxel[c];
+        EXPECT_GE(distance_to_scene(s, glm::dvec3(p)), 0.1 - 0.1 * std::sqrt(3.0) / 2.0 - 1e-6);
+    }
+    // Pearson chi-square over all active voxels: mean dof, sd sqrt(2 dof); 5 sd is p < 1e-6.
+    const double voxels = double(mask->activeVoxelCount()), expected = count / voxels;
+    double chi2 = 0.0;
+    for (auto it = mask->cbeginValueOn(); it; ++it) {
+        const auto found = per_voxel.find(it.getCoord());
+        const double o = found == per_voxel.end() ? 0.0 : found->second;
+        chi2 += (o - expected) * (o - expected) / expected;
+    }
+    EXPECT_NEAR(chi2, voxels - 1.0, 5.0 * std::sqrt(2.0 * (voxels - 1.0)));
+}
+
+TEST(Scatter, WalkableBandLiesAboveFloorsOnly) {
+    for (const char* name : {"cornell-box", "two-rooms"}) {
+        const Scene s = builtin_scene(name);
+        const DistanceField field = scene_distance_field(s, 0.05, 0.3);
+        OccupancySettings settings;
+        settings.source = OccupancySettings::Source::walkable;
+        settings.voxel_size = 0.1;
+        settings.clearance = 0.1;
+        settings.band_min = 0.2;
+        settings.band_max = 0.8;
+        const auto mask = evaluation_occupancy(s, field, boxes_of(s), settings);
+        ASSERT_GT(mask->activeVoxelCount(), 100u) << name;
+        std::size_t checked = 0;
+        for (auto it = mask->cbeginValueOn(); it; ++it, ++checked) {
+            const openvdb::Vec3d w = mask->transform().indexToWorld(it.getCoord());
+            double gap = 0.0;
+            bool up = false;
+            ASSERT_TRUE(first_below(s, glm::dvec3(w.x(), w.y(), w.z()), gap, up)) << name;
+            EXPECT_TRUE(up) << name << " at " << w;
+            EXPECT_GE(gap, settings.band_min - settings.voxel_size) << name;
+            EXPECT_LE(gap, settings.band_max + settings.voxel_size) << name;
+        }
+        EXPECT_GT(checked, 0u);
+    }
+}
+
+TEST(Placement, BadInputGivesClearErrorsOrWarnings) {
+    const Scene s = builtin_scene("cornell-box");
+    std::vector<std::string> warnings;
+    const auto inside = volumes_in_scene({{{10, 10, 10}, {11, 11, 11}}}, s.bounds(), warnings);
+    EXPECT_TRUE(inside.empty());
+    ASSERT_EQ(warnings.size(), 1u);
+    EXPECT_NE(warnings[0].find("outside the scene"), std::string::npos);
+    EXPECT_THROW(scene_distance_field(s, 0.0, 1.0), InputError);
+    // A .vdb with a float grid only: no mask grid.
+    openvdb::initialize();
+    const std::string path = testing::TempDir() + "no_mask.vdb";
+    auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0.0f), 0.25f);
+    sphere->setName("sphere");
+    openvdb::io::File(path).write({sphere});
+    try {
+        read_mask_grid(path);
+        FAIL() << "no error";
+    } catch (const FileError& e) {
+        EXPECT_NE(std::string(e.what()).find("no mask grid"), std::string::npos);
+        EXPECT_NE(std::string(e.what()).find(path), std::string::npos);
+    }
+    EXPECT_THROW(read_mask_grid(testing::TempDir() + "absent.vdb"), FileError);
+    // A mask file that does hold a BoolGrid is accepted and filters points.
+    auto mask = openvdb::BoolGrid::create(false);
+    mask->setTransform(openvdb::math::Transform::createLinearTransform(0.5));
+    mask->tree().setValueOn(openvdb::Coord(0, 0, 0), true);
+    const std::string mask_path = testing::TempDir() + "mask.vdb";
+    openvdb::io::File(mask_path).write({mask});
+    const auto kept = inside_mask({{0.1f, 0.1f, 0.1f}, {2.0f, 0.0f, 0.0f}}, *read_mask_grid(mask_path));
+    ASSERT_EQ(kept.size(), 1u);
+    EXPECT_EQ(kept[0], glm::vec3(0.1f));
+}
