@@ -3,8 +3,8 @@ find_package(CGAL CONFIG QUIET)
 
 # -O3 -march=native only here: the library itself never requires it.
 add_executable(probeplace_benchmarks bench_main.cpp bench_encodings.cpp bench_delaunay.cpp bench_simplifier.cpp
-               bench_bake.cpp)
-target_link_libraries(probeplace_benchmarks PRIVATE probeplace::knn probeplace::bake benchmark::benchmark)
+               bench_bake.cpp bench_placement.cpp)
+target_link_libraries(probeplace_benchmarks PRIVATE probeplace::knn probeplace::bake probeplace::vdb benchmark::benchmark)
 target_compile_definitions(probeplace_benchmarks PRIVATE
   PROBEPLACE_SHARED_SCENES_DIR="${PROJECT_SOURCE_DIR}/../shared/scenes")
 probeplace_uses_openmesh(probeplace_benchmarks)

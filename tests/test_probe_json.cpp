@@ -24,6 +24,8 @@ ProbeSet sample_set() {
     for (int k = 0; k < 24; ++k) s.reference.push_back(u(rng));
     s.tetrahedra = {{0, 1, 2, 3}};
     s.source_indices = {4, 5, 6, 7, 8};
+    s.noise = {0.001f, 0.002f, 0.0031f, 0.5f, 1e-7f};
+    s.invalid = {2};
     return s;
 }
 
@@ -55,6 +57,8 @@ TEST(ProbeSetJson, RoundTripsBitIdentically) {
     EXPECT_EQ(r.pinned, s.pinned);
     EXPECT_EQ(r.tetrahedra, s.tetrahedra);
     EXPECT_EQ(r.source_indices, s.source_indices);
+    EXPECT_EQ(r.noise, s.noise);
+    EXPECT_EQ(r.invalid, s.invalid);
     EXPECT_EQ(std::memcmp(r.evaluation_points.data(), s.evaluation_points.data(), 2 * sizeof(glm::vec3)), 0);
 }
 
@@ -73,6 +77,8 @@ TEST(ProbeSetJson, BadInputNamesTheFileAndPath) {
         {with("tetrahedra", "[[0,1,2,9]]"), "/tetrahedra/0/3"},
         {with("extra", "1"), "/extra: unknown key"},
         {with("source_indices", "[1]"), "/source_indices"},
+        {with("noise", "[0.1]"), "/noise"},
+        {with("invalid", "[99]"), "/invalid/0"},
     };
     for (const auto& c : cases) {
         const std::string e = error_of(c.text);

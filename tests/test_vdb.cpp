@@ -1,6 +1,7 @@
 // The .vdb probe field: bit-identical round trips against the JSON form, and clear errors.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
 #include <random>
 
@@ -22,6 +23,8 @@ ProbeSet sample(bool with_optional) {
     if (with_optional) {
         s.pinned = {0, 7, 499};
         for (std::uint32_t i = 0; i < 500; ++i) s.source_indices.push_back(3 * i + 1);
+        for (int i = 0; i < 500; ++i) s.noise.push_back(std::fabs(u(rng)) * 1e-3f);
+        s.invalid = {3, 250};
         for (int e = 0; e < 300; ++e) {
             s.evaluation_points.push_back({u(rng), u(rng), u(rng)});
             for (int k = 0; k < 27; ++k) s.reference.push_back(u(rng));
@@ -44,6 +47,8 @@ TEST(VdbProbeField, RoundTripIsBitIdentical) {
         EXPECT_EQ(r.coefficients, s.coefficients);
         EXPECT_EQ(r.pinned, s.pinned);
         EXPECT_EQ(r.source_indices, s.source_indices);
+        EXPECT_EQ(r.noise, s.noise);
+        EXPECT_EQ(r.invalid, s.invalid);
         ASSERT_EQ(r.evaluation_points.size(), s.evaluation_points.size());
         if (!s.evaluation_points.empty()) {  // memcmp must not see the null data() of empty vectors
             EXPECT_EQ(std::memcmp(r.evaluation_points.data(), s.evaluation_points.data(), s.evaluation_points.size() * sizeof(glm::vec3)), 0);

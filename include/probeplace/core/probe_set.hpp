@@ -32,6 +32,8 @@ struct ProbeSet {
     std::vector<float> reference;      ///< empty, or evaluation_points.size() * 3 * count
     std::vector<std::array<std::uint32_t, 4>> tetrahedra;
     std::vector<std::uint32_t> source_indices;
+    std::vector<float> noise;             ///< empty, or per probe: the bake's relative noise estimate
+    std::vector<std::uint32_t> invalid;   ///< probes the bake's validity test found inside geometry
 
     int count() const { return coefficient_count(encoding); }
     std::size_t row() const { return static_cast<std::size_t>(3 * count()); }

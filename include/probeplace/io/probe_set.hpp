@@ -11,7 +11,9 @@
 ///   "evaluation_points": [[x,y,z], ...],    // optional, M points
 ///   "reference": [[...], ...],              // optional, M rows like "coefficients"
 ///   "tetrahedra": [[a,b,c,d], ...],         // optional (written for Delaunay output)
-///   "source_indices": [i, ...] }            // optional (written on output)
+///   "source_indices": [i, ...],             // optional (written on output)
+///   "noise": [x, ...],                      // optional: per probe, the bake's relative noise
+///   "invalid": [i, ...] }                   // optional: probes found inside geometry by the bake
 /// ```
 /// Numbers are written as the exact double of each float, so reading gives back bit-identical
 /// floats. Errors name the file and the JSON path (RFC 6901 pointer) of the offending value.
@@ -185,7 +187,7 @@ inline ProbeSet parse_probe_set(const std::string& text, const std::string& file
         throw InputError(file + ": not valid JSON: " + e.what());
     }
     r.only_keys(j, "", {"format", "encoding", "positions", "coefficients", "pinned", "evaluation_points",
-                        "reference", "tetrahedra", "source_indices"});
+                        "reference", "tetrahedra", "source_indices", "noise", "invalid"});
     if (!j.contains("format") || j["format"] != kProbeSetFormat)
         r.fail("/format", std::string("expected \"") + kProbeSetFormat + "\", got " +
                               (j.contains("format") ? r.show(j["format"]) : std::string("nothing")));
@@ -242,6 +244,18 @@ inline ProbeSet parse_probe_set(const std::string& text, const std::string& file
             s.source_indices.push_back(static_cast<std::uint32_t>(v.get<std::int64_t>()));
         }
     }
+    if (j.contains("noise")) {
+        r.array(j["noise"], "/noise");
+        if (j["noise"].size() != s.positions.size())
+            r.fail("/noise", "has " + std::to_string(j["noise"].size()) + " entries but there are " +
+                                 std::to_string(s.positions.size()) + " positions");
+        for (std::size_t i = 0; i < j["noise"].size(); ++i) s.noise.push_back(r.number(j["noise"][i], "/noise/" + std::to_string(i)));
+    }
+    if (j.contains("invalid")) {
+        r.array(j["invalid"], "/invalid");
+        for (std::size_t i = 0; i < j["invalid"].size(); ++i)
+            s.invalid.push_back(r.index(j["invalid"][i], "/invalid/" + std::to_string(i), s.positions.size(), "probe"));
+    }
     return s;
 }
 
@@ -259,6 +273,12 @@ inline nlohmann::json probe_set_json(const ProbeSet& s) {
     if (!s.reference.empty()) j["reference"] = detail::rows_json(s.reference, s.row());
     if (!s.tetrahedra.empty()) j["tetrahedra"] = s.tetrahedra;
     if (!s.source_indices.empty()) j["source_indices"] = s.source_indices;
+    if (!s.noise.empty()) {
+        nlohmann::json a = nlohmann::json::array();
+        for (float v : s.noise) a.push_back(double(v));
+        j["noise"] = std::move(a);
+    }
+    if (!s.invalid.empty()) j["invalid"] = s.invalid;
     return j;
 }
 

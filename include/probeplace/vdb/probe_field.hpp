@@ -11,7 +11,9 @@
 ///     position (Vec3f) the exact float position, for bit-identical round trips,
 ///     coefficients (float, stride 3*count) coefficient-major, RGB inside,
 ///     pinned (int32) 1 for pinned probes,
-///     source_index (int32, optional) index in the dense input.
+///     source_index (int32, optional) index in the dense input,
+///     valid (int32) 0 for probes the bake found inside geometry, else 1,
+///     noise (float, optional) the bake's relative noise estimate.
 /// - grid "evaluation_points" (optional): one point per EP with P, index, position and, when
 ///   the set has a reference, reference (float, stride 3*count).
 /// Tetrahedra are not stored: they are a function of the positions (see delaunay.hpp) and the
@@ -141,6 +143,10 @@ inline void write_probe_set_vdb(const std::string& path, const ProbeSet& s) {
             std::vector<std::int32_t> source(s.source_indices.begin(), s.source_indices.end());
             vdb_detail::add_attribute(*probes, *index, "source_index", source);
         }
+        std::vector<std::int32_t> valid(s.positions.size(), 1);
+        for (const auto p : s.invalid) valid[p] = 0;
+        vdb_detail::add_attribute(*probes, *index, "valid", valid);
+        if (!s.noise.empty()) vdb_detail::add_attribute(*probes, *index, "noise", s.noise);
     }
     probes->insertMeta("probeplace_format", openvdb::StringMetadata(kProbeSetFormat));
     probes->insertMeta("encoding", openvdb::StringMetadata(s.encoding));
@@ -206,10 +212,14 @@ inline ProbeSet read_probe_set_vdb(const std::string& path) {
         r.require("pinned", "int32", 1);
         const bool has_source = r.has("source_index");
         if (has_source) r.require("source_index", "int32", 1);
+        r.require("valid", "int32", 1);
+        const bool has_noise = r.has("noise");
+        if (has_noise) r.require("noise", "float", 1);
         const std::size_t n = static_cast<std::size_t>(openvdb::points::pointCount(probes->tree()));
         s.positions.resize(n);
         s.coefficients.resize(n * stride);
-        std::vector<std::int32_t> pinned(n, 0), source(n, 0);
+        std::vector<std::int32_t> pinned(n, 0), source(n, 0), valid(n, 1);
+        if (has_noise) s.noise.resize(n);
         r.for_each(n, [&](std::size_t i, const openvdb::points::PointDataTree::LeafNodeType& leaf, openvdb::Index offset) {
             openvdb::points::AttributeHandle<openvdb::Vec3f> pos(leaf.constAttributeArray("position"));
             openvdb::points::AttributeHandle<float> coeff(leaf.constAttributeArray("coefficients"));
@@ -219,7 +229,11 @@ inline ProbeSet read_probe_set_vdb(const std::string& path) {
             for (openvdb::Index k = 0; k < stride; ++k) s.coefficients[i * stride + k] = coeff.get(offset, k);
             pinned[i] = pin.get(offset);
             if (has_source) source[i] = openvdb::points::AttributeHandle<std::int32_t>(leaf.constAttributeArray("source_index")).get(offset);
+            valid[i] = openvdb::points::AttributeHandle<std::int32_t>(leaf.constAttributeArray("valid")).get(offset);
+            if (has_noise) s.noise[i] = openvdb::points::AttributeHandle<float>(leaf.constAttributeArray("noise")).get(offset);
         });
+        for (std::uint32_t i = 0; i < n; ++i)
+            if (!valid[i]) s.invalid.push_back(i);
         for (std::uint32_t i = 0; i < n; ++i)
             if (pinned[i]) s.pinned.push_back(i);
         if (has_source) s.source_indices.assign(source.begin(), source.end());
