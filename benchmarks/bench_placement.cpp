@@ -1,6 +1,6 @@
 // Setup-stage benchmarks on Sponza (../shared/scenes; skipped when absent), as the placement issue
 // asks: a grid over the probe volume (bounds shrunk by 4) with spacing 4 and 2 (about 2e5 and
-// 1.7e6 probes), culled at half the spacing from the distance field (voxel = spacing / 4), and 1e6
+// 1.7e6 probes), culled at half the spacing from the distance field (voxel = spacing / 4, band 1.5 spacing), and 1e6
 // EPs scattered in the walkable band 2..20 above upward-facing surfaces (voxel 1). Reports the
 // time of each stage and the process's peak RSS (getrusage). No stated limit: the issue asks for
 // the figures.
@@ -38,7 +38,7 @@ void Placement_Sponza(benchmark::State& state) {
         const auto dense = place_grid(volume, spacing);
         state.counters["grid_s"] = seconds_since(t0);
         t0 = std::chrono::steady_clock::now();
-        const DistanceField field = scene_distance_field(s, spacing / 4.0, spacing);
+        const DistanceField field = scene_distance_field(s, spacing / 4.0, 1.5 * spacing);
         state.counters["distance_field_s"] = seconds_since(t0);
         t0 = std::chrono::steady_clock::now();
         CullReport report;
