@@ -289,3 +289,62 @@ TEST(Bake, TwoRoomsUnlitRoomIsDarkerButNotBlack) {
     EXPECT_GT(unlit, 0.0f);
     EXPECT_LT(unlit, 0.3f * lit);
 }
+
+// A spot light is a point light times smoothstep(cos outer, cos inner, cos angle): full on the
+// axis, zero outside the outer cone, and the smoothstep value in between (PBRT's fall-off).
+TEST(Bake, SpotLightFollowsItsCone) {
+    Scene s;
+    SpotLight spot;
+    spot.position = {0, 2, 0};
+    spot.direction = {0, -1, 0};
+    spot.intensity = glm::vec3(4.0f);
+    spot.inner_angle_degrees = 20.0f;
+    spot.outer_angle_degrees = 40.0f;
+    s.spot_lights.push_back(spot);
+    Baker b(s);
+    BakeSettings settings;
+    settings.samples = 16;
+    settings.batches = 2;
+    const double angle = glm::radians(30.0);
+    const std::vector<glm::vec3> points = {{0, 0, 0}, {float(2.0 * std::tan(angle)), 0, 0}, {2, 0, 0}};
+    const BakeResult r = bake_points<SH2>(b.tracer, points, settings);
+    const auto dc = [&](std::size_t i) { return double(r.coefficients[i * 12]) / kY0; };  // = I/d^2 x falloff
+    EXPECT_NEAR(dc(0), 4.0 / 4.0, 1e-5);
+    const double d2 = 4.0 + 4.0 * std::tan(angle) * std::tan(angle);
+    const double t = (std::cos(angle) - std::cos(glm::radians(40.0))) / (std::cos(glm::radians(20.0)) - std::cos(glm::radians(40.0)));
+    EXPECT_NEAR(dc(1), 4.0 / d2 * t * t * (3.0 - 2.0 * t), 1e-5);
+    EXPECT_EQ(dc(2), 0.0);  // 45 degrees off the axis: outside the outer cone
+}
+
+// indirect_only drops exactly the light that reaches the probe without a bounce: in the furnace
+// (rho = 1/2, Le = 1, B bounces) what is left is the series without its first term.
+TEST(Bake, IndirectOnlyDropsUnbouncedLight) {
+    const Scene s = closed_box({-1, -1, -1}, {1, 1, 1}, {"furnace", glm::vec3(0.5f), glm::vec3(1.0f)}, true);
+    Baker b(s);
+    BakeSettings settings;
+    settings.samples = 4096;
+    settings.bounces = 1;
+    settings.russian_roulette_depth = 8;
+    settings.indirect_only = true;
+    const BakeResult r = bake_points<SH2>(b.tracer, {{0.1f, 0.2f, -0.3f}}, settings);
+    const double l = double(r.coefficients[0]) / (4.0 * kPi * kY0);
+    EXPECT_NEAR(l, 0.5, 0.5 * (5.0 * r.noise[0] + 0.005));  // rho Le: one bounce only
+    settings.bounces = 0;
+    for (float v : bake_points<SH2>(b.tracer, {{0.1f, 0.2f, -0.3f}}, settings).coefficients) EXPECT_EQ(v, 0.0f);
+}
+
+// Embree's device errors become probeplace::Error carrying Embree's message: provoke one with an
+// invalid geometry type, then check.
+TEST(Bake, EmbreeErrorsBecomeExceptions) {
+    EmbreeDevice device;
+    EXPECT_NO_THROW(device.check("nothing yet"));
+    RTCGeometry geometry = rtcNewGeometry(device.get(), static_cast<RTCGeometryType>(9999));
+    if (geometry) rtcReleaseGeometry(geometry);
+    try {
+        device.check("rtcNewGeometry");
+        FAIL() << "no error";
+    } catch (const Error& e) {
+        EXPECT_NE(std::string(e.what()).find("embree: rtcNewGeometry: "), std::string::npos) << e.what();
+    }
+    EXPECT_NO_THROW(device.check("after the error was reported"));
+}
