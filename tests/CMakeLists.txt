@@ -71,6 +71,14 @@ if(TARGET probeplace_cli)
   target_link_libraries(test_cli PRIVATE probeplace::knn probeplace::io probeplace::vdb)
   target_compile_definitions(test_cli PRIVATE PROBEPLACE_CLI="$<TARGET_FILE:probeplace_cli>")
   add_dependencies(test_cli probeplace_cli)
+
+  find_package(PkgConfig REQUIRED)
+  pkg_check_modules(STB_TEST REQUIRED IMPORTED_TARGET stb)
+  probeplace_test(test_run pipeline test_run.cpp)
+  target_link_libraries(test_run PRIVATE probeplace::io probeplace::vdb PkgConfig::STB_TEST)
+  target_compile_definitions(test_run PRIVATE PROBEPLACE_CLI="$<TARGET_FILE:probeplace_cli>"
+                                              PROBEPLACE_ENGINE_RUNTIME="$<TARGET_FILE:engine_runtime>")
+  add_dependencies(test_run probeplace_cli engine_runtime)
 endif()
 
 if(TARGET probeplace_benchmarks)

@@ -3,12 +3,10 @@
 //   probeplace evaluate PROBES.json --points P.json -o VALUES.json [options]
 //   probeplace error PROBES.json --reference DENSE.json [options]
 //   probeplace synth -o OUT.json [options]      (an analytic dense set, for demos and tests)
+//   probeplace run [SCENE.json | --builtin NAME] --out DIR [options]   (the pipeline, run.cpp)
 // Every output is written through a temporary file and a rename: on failure nothing is left
 // behind and an older file stays untouched.
-#include <probeplace/core.hpp>
-#include <probeplace/io/probe_set.hpp>
-#include <probeplace/knn.hpp>
-#include <probeplace/vdb.hpp>
+#include "common.hpp"
 
 #include <CLI/CLI.hpp>
 
@@ -21,72 +19,9 @@
 #include <string>
 #include <unistd.h>
 
-namespace pp = probeplace;
-using nlohmann::json;
-
 namespace {
+using namespace probeplace_cli;
 
-struct Options {
-    std::string input, output, report, validation, points, reference;
-    std::string criterion = "luminance", weights, quantity = "irradiance", directions = "32";
-    std::size_t target_count = 0;
-    double target_fraction = 0.0, tolerance = 3.0;
-    std::string connectivity = "delaunay", strategy = "queue", mode = "eager";
-    unsigned threads = 1;
-    // synth
-    std::string grid = "8,4,8", encoding = "sh3";
-    std::size_t point_count = 512;
-    std::uint64_t seed = 1;
-};
-
-bool is_vdb(const std::string& path) {
-    return path.size() >= 4 && path.compare(path.size() - 4, 4, ".vdb") == 0;
-}
-/// Probe sets are JSON (text) or .vdb (binary), by extension.
-pp::ProbeSet read_probes(const std::string& path) {
-    return is_vdb(path) ? pp::read_probe_set_vdb(path) : pp::read_probe_set(path);
-}
-
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-
-std::size_t peak_memory_bytes() {
-    std::ifstream status("/proc/self/status");
-    std::string line;
-    while (std::getline(status, line))
-        if (line.rfind("VmHWM:", 0) == 0) return std::stoull(line.substr(6)) * 1024;
-    return 0;
-}
-
-pp::MetricSettings metric_settings(const Options& o) {
-    pp::MetricSettings m;
-    if (!o.weights.empty()) {
-        double w[3];
-        if (std::sscanf(o.weights.c_str(), "%lf,%lf,%lf", &w[0], &w[1], &w[2]) != 3)
-            throw pp::InputError("--weights: expected wY,wCo,wCg, got \"" + o.weights + "\"");
-        m.weights = {w[0], w[1], w[2]};
-    } else if (o.criterion == "luminance") {
-        m.weights = pp::MetricWeights::luminance_preset();
-    } else if (o.criterion == "chrominance") {
-        m.weights = pp::MetricWeights::chrominance_preset();
-    } else {
-        throw pp::InputError("--criterion: expected luminance or chrominance, got \"" + o.criterion + "\"");
-    }
-    if (o.quantity == "irradiance") m.quantity = pp::Quantity::irradiance;
-    else if (o.quantity == "radiance") m.quantity = pp::Quantity::radiance;
-    else throw pp::InputError("--quantity: expected irradiance or radiance, got \"" + o.quantity + "\"");
-    if (o.directions == "average") {
-        m.directions = 0;
-    } else {
-        char* end = nullptr;
-        const long d = std::strtol(o.directions.c_str(), &end, 10);
-        if (*end != '\0' || d < 1 || d > pp::MetricSettings::kMaxDirections)
-            throw pp::InputError("--directions: expected 1..1024 or average, got \"" + o.directions + "\"");
-        m.directions = static_cast<int>(d);
-    }
-    return m;
-}
 
 /// A set of points with an optional reference: probeplace/points@1.
 struct PointSet {
@@ -124,59 +59,6 @@ PointSet read_points(const std::string& path, const std::string& encoding) {
     }
     return p;
 }
-
-template <class E>
-std::vector<typename E::Coefficients> unflatten(const std::vector<float>& flat) {
-    std::vector<typename E::Coefficients> out(flat.size() / (3 * E::kCount));
-    for (std::size_t i = 0; i < out.size(); ++i)
-        for (int k = 0; k < E::kCount; ++k)
-            out[i][k] = {flat[(i * E::kCount + k) * 3], flat[(i * E::kCount + k) * 3 + 1], flat[(i * E::kCount + k) * 3 + 2]};
-    return out;
-}
-template <class E>
-json coefficients_json(const typename E::Coefficients& c) {
-    json row = json::array();
-    for (int k = 0; k < E::kCount; ++k) { row.push_back(double(c[k].x)); row.push_back(double(c[k].y)); row.push_back(double(c[k].z)); }
-    return row;
-}
-
-/// Builds connectivity C over probes `ids` (ascending) with points attached.
-template <class C>
-struct Builder {
-    const std::vector<glm::vec3>* positions;
-    const std::vector<glm::vec3>* points;
-    double lattice = 0.0;
-    void operator()(const std::vector<std::uint32_t>& ids, C& out) const {
-        std::vector<glm::vec3> q;
-        q.reserve(ids.size());
-        for (const auto i : ids) q.push_back((*positions)[i]);
-        if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>) {
-            pp::DelaunayOptions o;
-            o.lattice = lattice;
-            out.build(q.data(), q.size(), o);
-        } else {
-            out.build(q.data(), q.size());
-        }
-        out.attach_points(points->data(), points->size());
-    }
-};
-
-class Progress {
-public:
-    explicit Progress(bool enabled) : enabled_(enabled && ::isatty(2)) {}
-    bool operator()(std::size_t removed, std::size_t left, double error) {
-        if (!enabled_) return true;
-        const auto now = std::chrono::steady_clock::now();
-        if (now - last_ < std::chrono::milliseconds(100)) return true;
-        last_ = now;
-        std::fprintf(stderr, "\rsimplify: %zu removed, %zu left, error %.3f%%   ", removed, left, error);
-        return true;
-    }
-    void done() { if (enabled_) std::fprintf(stderr, "\n"); }
-private:
-    bool enabled_;
-    std::chrono::steady_clock::time_point last_{};
-};
 
 template <class E, class C>
 int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
@@ -495,12 +377,40 @@ int main(int argc, char** argv) {
     synth_cmd->add_option("--encoding", o.encoding, "sh2, sh3 or ambient_cube")->capture_default_str();
     synth_cmd->add_option("--seed", o.seed, "EP seed")->capture_default_str();
 
+    RunOptions r;
+    auto* run_cmd = app.add_subcommand("run", "the whole method: place, bake, scatter EPs, simplify, export to a folder");
+    run_cmd->add_option("scene", r.scene_file, "scene description (probeplace/scene@1 JSON)");
+    run_cmd->add_option("--builtin", r.builtin, "a built-in scene: cornell-box, two-rooms, courtyard");
+    run_cmd->add_option("--out", r.out, "output folder")->required();
+    run_cmd->add_option("--placement", r.placement, "dense placement: grid, jittered or poisson")->capture_default_str();
+    run_cmd->add_option("--spacing", r.spacing, "probe spacing (Poisson: minimum distance); default: ~1000 probes");
+    run_cmd->add_option("--surface-distance", r.surface_distance, "minimum probe distance to surfaces; default spacing/4");
+    run_cmd->add_flag("--offset-probes", r.offset_probes, "move probes that are too close to surfaces instead of dropping them");
+    run_cmd->add_flag("--virtual-offset", r.virtual_offset, "move probes found inside geometry out through the back faces");
+    run_cmd->add_option("--ep-source", r.ep_source, "where EPs go: free or walkable")->capture_default_str();
+    run_cmd->add_option("--walkable-band", r.walkable_band, "LO,HI above floors for --ep-source walkable");
+    run_cmd->add_option("--eps", r.eps, "evaluation points")->capture_default_str();
+    run_cmd->add_option("--validation-eps", r.validation_eps, "validation EPs (measured, never optimised)")->capture_default_str();
+    run_cmd->add_option("--encoding", r.encoding, "sh2, sh3 or ambient_cube")->capture_default_str();
+    run_cmd->add_option("--connectivity", r.connectivity, "delaunay, knn:4 or knn:8")->capture_default_str();
+    run_cmd->add_option("--criterion", r.criterion, "luminance or chrominance")->capture_default_str();
+    auto* run_count = run_cmd->add_option("--target-count", r.target_count, "stop when this many probes remain");
+    run_cmd->add_option("--target-fraction", r.target_fraction, "stop at this fraction of the dense set")->excludes(run_count);
+    run_cmd->add_option("--tolerance", r.tolerance, "maximum error in percent (negative: none)")->capture_default_str();
+    run_cmd->add_option("--reference", r.reference, "dense or ground-truth")->capture_default_str();
+    run_cmd->add_option("--bake-quality", r.quality, "draft (4096 paths), default (the scene's, 32768), high (131072)")->capture_default_str();
+    run_cmd->add_option("--samples", r.samples, "paths per probe (overrides --bake-quality)");
+    run_cmd->add_option("--bounces", r.bounces, "bounces (overrides the scene's)");
+    run_cmd->add_option("--seed", r.seed, "seed of placement, EPs and bake")->capture_default_str();
+    run_cmd->add_option("--threads", r.threads, "threads (0: all cores)")->capture_default_str();
+
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
         return app.exit(e);
     }
     try {
+        if (run_cmd->parsed()) return run_pipeline(r);
         if (synth_cmd->parsed()) return synth(o);
         if (simplify_cmd->parsed()) return run_on_probes("simplify", o);
         if (evaluate_cmd->parsed()) return run_on_probes("evaluate", o);

@@ -226,4 +226,36 @@ BakeResult bake_points(const PathTracer& tracer, const std::vector<glm::vec3>& p
     return result;
 }
 
+/// The validity test alone: for each point, the fraction of `rays` first hits (R2 directions with
+/// a per-point rotation) that land on back faces. Cheap (one ray each); used to keep evaluation
+/// points out of closed geometry, which an unsigned distance field cannot see.
+inline std::vector<float> point_validity(const PathTracer& tracer, const std::vector<glm::vec3>& points, int rays,
+                                         std::uint64_t seed, unsigned threads = 0) {
+    if (rays < 1) throw InputError("validity: rays must be positive, got " + std::to_string(rays));
+    std::vector<float> out(points.size(), 0.0f);
+    const auto body = [&](const tbb::blocked_range<std::size_t>& range) {
+        TraceContext context;
+        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            RandomStream shift_rng(seed, i, 0x7A11D000ull);
+            double shift[2] = {shift_rng.uniform(), shift_rng.uniform()}, u[2];
+            int back = 0;
+            for (int r = 0; r < rays; ++r) {
+                detail::direction_sequence().point(static_cast<std::uint64_t>(r), shift, u);
+                const glm::dvec3 w = uniform_sphere({u[0], u[1]});
+                const PathTracer::Hit h = tracer.intersect(glm::dvec3(points[i]), w, context);
+                back += h.hit && glm::dot(w, glm::dvec3(tracer.scene().normal(h.triangle))) > 0.0;
+            }
+            out[i] = static_cast<float>(back) / static_cast<float>(rays);
+        }
+    };
+    const auto run = [&] { tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 64), body); };
+    if (threads > 0) {
+        tbb::task_arena arena(static_cast<int>(threads));
+        arena.execute(run);
+    } else {
+        run();
+    }
+    return out;
+}
+
 }  // namespace probeplace

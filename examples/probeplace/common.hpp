@@ -1,0 +1,161 @@
+// Pieces shared by the probeplace tool's commands (main.cpp) and its pipeline (run.cpp).
+#pragma once
+
+#include <probeplace/core.hpp>
+#include <probeplace/io/probe_set.hpp>
+#include <probeplace/knn.hpp>
+#include <probeplace/vdb.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <string>
+#include <type_traits>
+#include <vector>
+#include <unistd.h>
+
+namespace pp = probeplace;
+using nlohmann::json;
+
+namespace probeplace_cli {
+
+struct Options {
+    std::string input, output, report, validation, points, reference;
+    std::string criterion = "luminance", weights, quantity = "irradiance", directions = "32";
+    std::size_t target_count = 0;
+    double target_fraction = 0.0, tolerance = 3.0;
+    std::string connectivity = "delaunay", strategy = "queue", mode = "eager";
+    unsigned threads = 1;
+    // synth
+    std::string grid = "8,4,8", encoding = "sh3";
+    std::size_t point_count = 512;
+    std::uint64_t seed = 1;
+};
+
+inline bool is_vdb(const std::string& path) {
+    return path.size() >= 4 && path.compare(path.size() - 4, 4, ".vdb") == 0;
+}
+/// Probe sets are JSON (text) or .vdb (binary), by extension.
+inline pp::ProbeSet read_probes(const std::string& path) {
+    return is_vdb(path) ? pp::read_probe_set_vdb(path) : pp::read_probe_set(path);
+}
+
+inline double seconds_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+inline std::size_t peak_memory_bytes() {
+    std::ifstream status("/proc/self/status");
+    std::string line;
+    while (std::getline(status, line))
+        if (line.rfind("VmHWM:", 0) == 0) return std::stoull(line.substr(6)) * 1024;
+    return 0;
+}
+
+inline pp::MetricSettings metric_settings(const Options& o) {
+    pp::MetricSettings m;
+    if (!o.weights.empty()) {
+        double w[3];
+        if (std::sscanf(o.weights.c_str(), "%lf,%lf,%lf", &w[0], &w[1], &w[2]) != 3)
+            throw pp::InputError("--weights: expected wY,wCo,wCg, got \"" + o.weights + "\"");
+        m.weights = {w[0], w[1], w[2]};
+    } else if (o.criterion == "luminance") {
+        m.weights = pp::MetricWeights::luminance_preset();
+    } else if (o.criterion == "chrominance") {
+        m.weights = pp::MetricWeights::chrominance_preset();
+    } else {
+        throw pp::InputError("--criterion: expected luminance or chrominance, got \"" + o.criterion + "\"");
+    }
+    if (o.quantity == "irradiance") m.quantity = pp::Quantity::irradiance;
+    else if (o.quantity == "radiance") m.quantity = pp::Quantity::radiance;
+    else throw pp::InputError("--quantity: expected irradiance or radiance, got \"" + o.quantity + "\"");
+    if (o.directions == "average") {
+        m.directions = 0;
+    } else {
+        char* end = nullptr;
+        const long d = std::strtol(o.directions.c_str(), &end, 10);
+        if (*end != '\0' || d < 1 || d > pp::MetricSettings::kMaxDirections)
+            throw pp::InputError("--directions: expected 1..1024 or average, got \"" + o.directions + "\"");
+        m.directions = static_cast<int>(d);
+    }
+    return m;
+}
+
+template <class E>
+std::vector<typename E::Coefficients> unflatten(const std::vector<float>& flat) {
+    std::vector<typename E::Coefficients> out(flat.size() / (3 * E::kCount));
+    for (std::size_t i = 0; i < out.size(); ++i)
+        for (int k = 0; k < E::kCount; ++k)
+            out[i][k] = {flat[(i * E::kCount + k) * 3], flat[(i * E::kCount + k) * 3 + 1], flat[(i * E::kCount + k) * 3 + 2]};
+    return out;
+}
+template <class E>
+json coefficients_json(const typename E::Coefficients& c) {
+    json row = json::array();
+    for (int k = 0; k < E::kCount; ++k) { row.push_back(double(c[k].x)); row.push_back(double(c[k].y)); row.push_back(double(c[k].z)); }
+    return row;
+}
+
+/// Builds connectivity C over probes `ids` (ascending) with points attached.
+template <class C>
+struct Builder {
+    const std::vector<glm::vec3>* positions;
+    const std::vector<glm::vec3>* points;
+    double lattice = 0.0;
+    void operator()(const std::vector<std::uint32_t>& ids, C& out) const {
+        std::vector<glm::vec3> q;
+        q.reserve(ids.size());
+        for (const auto i : ids) q.push_back((*positions)[i]);
+        if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>) {
+            pp::DelaunayOptions o;
+            o.lattice = lattice;
+            out.build(q.data(), q.size(), o);
+        } else {
+            out.build(q.data(), q.size());
+        }
+        out.attach_points(points->data(), points->size());
+    }
+};
+
+class Progress {
+public:
+    explicit Progress(bool enabled) : enabled_(enabled && ::isatty(2)) {}
+    bool operator()(std::size_t removed, std::size_t left, double error) {
+        if (!enabled_) return true;
+        const auto now = std::chrono::steady_clock::now();
+        if (now - last_ < std::chrono::milliseconds(100)) return true;
+        last_ = now;
+        std::fprintf(stderr, "\rsimplify: %zu removed, %zu left, error %.3f%%   ", removed, left, error);
+        return true;
+    }
+    void done() { if (enabled_) std::fprintf(stderr, "\n"); }
+private:
+    bool enabled_;
+    std::chrono::steady_clock::time_point last_{};
+};
+
+
+/// Options of `probeplace run` (run.cpp): scene -> dense placement -> bake -> EPs -> simplify -> export.
+struct RunOptions {
+    std::string scene_file, builtin, out;
+    std::string placement = "grid";     // grid | jittered | poisson
+    double spacing = 0.0;               // 0: about 1000 probes in the probe volumes
+    double surface_distance = 0.0;      // 0: a quarter of the spacing
+    bool offset_probes = false;         // move probes that are too close instead of dropping them
+    bool virtual_offset = false;        // move probes found inside geometry (bake validity)
+    std::string ep_source = "free";     // free | walkable
+    std::string walkable_band;          // "lo,hi" above floors; default 0.1 and 0.6 of the volume height
+    std::size_t eps = 4000, validation_eps = 2000;
+    std::string encoding = "sh3", connectivity = "delaunay", criterion = "luminance";
+    std::size_t target_count = 0;
+    double target_fraction = 0.0, tolerance = 3.0;
+    std::string reference = "dense";    // dense | ground-truth
+    std::string quality = "default";    // draft | default | high
+    int samples = 0, bounces = -1;      // overrides of the scene's bake settings
+    std::uint64_t seed = 1;
+    unsigned threads = 0;               // 0: all cores
+};
+int run_pipeline(const RunOptions& options);
+
+}  // namespace probeplace_cli

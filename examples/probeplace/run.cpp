@@ -1,0 +1,374 @@
+// probeplace run: the whole method in one command. It strings the library's stages together,
+// scene -> dense placement -> bake -> EPs -> simplify -> export, and writes DIR/
+//   dense.vdb, probes.json, probes.vdb, probes.ply, report.json, summary.txt,
+//   error_curve.png, views.png, slices.png.
+// Everything is computed first and written at the end, each file through a temporary name and a
+// rename: an error or Ctrl-C leaves DIR with complete files only (and no new ones).
+#include "pictures.hpp"
+#include "setup.hpp"
+
+#include <atomic>
+#include <csignal>
+#include <map>
+#include <random>
+#include <sstream>
+#include <sys/stat.h>
+
+namespace probeplace_cli {
+namespace {
+
+/// Per-probe display colour: irradiance facing up, tonemapped with the set's exposure.
+template <class E>
+std::vector<pictures::Colour> probe_colours(const std::vector<typename E::Coefficients>& probes, float exposure) {
+    std::vector<pictures::Colour> out;
+    for (const auto& c : probes) out.push_back(pictures::tonemap(pp::irradiance<E>(c, glm::dvec3(0, 1, 0)), exposure));
+    return out;
+}
+
+template <class E>
+float exposure_of(const std::vector<typename E::Coefficients>& probes) {
+    std::vector<float> lum;
+    for (const auto& c : probes) {
+        const glm::vec3 e = pp::irradiance<E>(c, glm::dvec3(0, 1, 0));
+        lum.push_back(0.25f * (e.x + 2.0f * e.y + e.z));
+    }
+    if (lum.empty()) return 1.0f;
+    std::nth_element(lum.begin(), lum.begin() + lum.size() / 2, lum.end());
+    return lum[lum.size() / 2] > 0.0f ? 1.0f / lum[lum.size() / 2] : 1.0f;
+}
+
+void draw_error_curve(const pp::RemovalRecord& record, std::size_t dense_count, double tolerance, const std::string& path) {
+    pictures::Image image(900, 560);
+    double top = std::max(tolerance > 0 ? tolerance * 1.2 : 1.0, record.initial_error);
+    for (double e : record.error_after) top = std::max(top, e);
+    const double kept_min = double(dense_count - record.order.size());
+    pictures::Plot plot{image, std::max(0.0, kept_min - 0.05 * dense_count), double(dense_count), 0.0, top * 1.05};
+    plot.axes("ERROR AGAINST PROBES KEPT", "probes kept", "error %");
+    double x = double(dense_count), y = record.initial_error;
+    for (std::size_t i = 0; i < record.error_after.size(); ++i) {
+        const double nx = double(dense_count - i - 1), ny = record.error_after[i];
+        image.line(plot.px(x), plot.py(y), plot.px(nx), plot.py(ny), {0.1f, 0.3f, 0.8f});
+        x = nx;
+        y = ny;
+    }
+    image.disc(plot.px(x), plot.py(y), 4, {0.1f, 0.3f, 0.8f});
+    if (tolerance > 0) {
+        image.line(plot.px(plot.x0), plot.py(tolerance), plot.px(plot.x1), plot.py(tolerance), {0.85f, 0.1f, 0.1f}, 6);
+        image.text(plot.px(plot.x0) + 8, plot.py(tolerance) - 18, "tolerance " + pictures::format_number(tolerance) + "%",
+                   {0.85f, 0.1f, 0.1f});
+    }
+    image.write_png(path);
+}
+
+/// Top (x-z) and side (x-y) orthographic views: scene edges, dense probes grey, kept probes as
+/// discs in their irradiance colour.
+void draw_views(const pp::Scene& scene, const std::vector<glm::vec3>& dense, const std::vector<glm::vec3>& kept,
+                const std::vector<pictures::Colour>& colours, const std::string& path) {
+    const int panel = 560, gap = 20, header = 40;
+    pictures::Image image(2 * panel + 3 * gap, panel + header + gap, pictures::Colour(0.97f));
+    pp::Box b = scene.bounds();
+    for (const auto& p : dense) {
+        b.min = glm::min(b.min, p);
+        b.max = glm::max(b.max, p);
+    }
+    const glm::vec3 e = b.max - b.min;
+    const float extent = std::max({e.x, e.y, e.z, 1e-6f});
+    const int axes[2][2] = {{0, 2}, {0, 1}};
+    const char* titles[2] = {"TOP (X-Z)", "SIDE (X-Y)"};
+    std::size_t edge_budget = 400000;  // cap the drawn edges on huge scenes (Sponza): every triangle once
+    const std::size_t stride = std::max<std::size_t>(1, scene.triangles.size() * 3 / edge_budget);
+    for (int v = 0; v < 2; ++v) {
+        const int ox = gap + v * (panel + gap), oy = header;
+        const int ax = axes[v][0], ay = axes[v][1];
+        const auto map = [&](const glm::vec3& p, double& x, double& y) {
+            x = ox + 10 + (p[ax] - b.min[ax]) / extent * (panel - 20);
+            y = oy + panel - 10 - (p[ay] - b.min[ay]) / extent * (panel - 20);
+        };
+        image.rect(ox, oy, ox + panel, oy + panel, pictures::Colour(1.0f));
+        image.text(ox, 12, titles[v], pictures::Colour(0.1f));
+        for (std::size_t t = 0; t < scene.triangles.size(); t += stride)
+            for (int k = 0; k < 3; ++k) {
+                double x0, y0, x1, y1;
+                map(scene.vertices[scene.triangles[t][k]], x0, y0);
+                map(scene.vertices[scene.triangles[t][(k + 1) % 3]], x1, y1);
+                image.line(x0, y0, x1, y1, pictures::Colour(0.72f));
+            }
+        for (const auto& p : dense) {
+            double x, y;
+            map(p, x, y);
+            image.disc(x, y, 1.2, pictures::Colour(0.55f));
+        }
+        for (std::size_t i = 0; i < kept.size(); ++i) {
+            double x, y;
+            map(kept[i], x, y);
+            image.disc(x, y, 5.0, pictures::Colour(0.05f));
+            image.disc(x, y, 3.8, colours[i]);
+        }
+    }
+    image.write_png(path);
+}
+
+/// A horizontal slice through the probe volume at mid-height: dense irradiance, simplified
+/// irradiance (facing up) and the metric's per-point error between them.
+template <class E, class C>
+void draw_slices(const Setup& s, const std::vector<std::uint32_t>& all, const std::vector<std::uint32_t>& kept,
+                 const std::vector<typename E::Coefficients>& probes, double lattice, const pp::MetricSettings& ms,
+                 float exposure, const std::string& path) {
+    pp::PlacementBox b = s.volumes[0];
+    for (const auto& v : s.volumes) {
+        b.min = glm::min(b.min, v.min);
+        b.max = glm::max(b.max, v.max);
+    }
+    const float y = 0.5f * (b.min.y + b.max.y);
+    const int n = 200;
+    const float ex = b.max.x - b.min.x, ez = b.max.z - b.min.z, step = std::max(ex, ez) / n;
+    const int nx = std::max(2, static_cast<int>(ex / step)), nz = std::max(2, static_cast<int>(ez / step));
+    std::vector<glm::vec3> points;
+    for (int j = 0; j < nz; ++j)
+        for (int i = 0; i < nx; ++i) points.push_back({b.min.x + (i + 0.5f) * step, y, b.min.z + (j + 0.5f) * step});
+    const auto dense = interpolate<E, C>(s.dense.positions, all, probes, points, lattice);
+    const auto simple = interpolate<E, C>(s.dense.positions, kept, probes, points, lattice);
+    pp::Metric<E> metric(ms);
+    metric.set_reference(dense.data(), dense.size());
+    std::vector<double> error(points.size());
+    double worst = 1e-9;
+    for (std::size_t i = 0; i < points.size(); ++i) {
+        error[i] = metric.to_percent(metric.point_error(i, simple[i])) * double(points.size());
+        worst = std::max(worst, error[i]);
+    }
+    const int scale = std::max(1, 300 / std::max(nx, nz)), header = 40, gap = 20;
+    const int pw = nx * scale, ph = nz * scale;
+    pictures::Image image(3 * pw + 4 * gap, ph + header + 50, pictures::Colour(0.97f));
+    const char* titles[3] = {"DENSE", "SIMPLIFIED", "ERROR %"};
+    for (int panel = 0; panel < 3; ++panel) {
+        const int ox = gap + panel * (pw + gap);
+        image.text(ox, 12, titles[panel], pictures::Colour(0.1f));
+        for (int j = 0; j < nz; ++j)
+            for (int i = 0; i < nx; ++i) {
+                const std::size_t k = std::size_t(j) * nx + i;
+                const pictures::Colour c =
+                    panel == 0 ? pictures::tonemap(pp::irradiance<E>(dense[k], glm::dvec3(0, 1, 0)), exposure)
+                    : panel == 1 ? pictures::tonemap(pp::irradiance<E>(simple[k], glm::dvec3(0, 1, 0)), exposure)
+                                 : pictures::heat(error[k] / worst);
+                image.rect(ox + i * scale, header + (nz - 1 - j) * scale, ox + (i + 1) * scale, header + (nz - j) * scale, c);
+            }
+    }
+    const int ox = gap + 2 * (pw + gap);
+    for (int i = 0; i < pw; ++i) image.rect(ox + i, header + ph + 10, ox + i + 1, header + ph + 22, pictures::heat(double(i) / pw));
+    image.text(ox, header + ph + 26, "0", pictures::Colour(0.1f));
+    const std::string top = pictures::format_number(worst);
+    image.text(ox + pw - pictures::Image::text_width(top), header + ph + 26, top, pictures::Colour(0.1f));
+    image.text(gap, header + ph + 26, "slice y = " + pictures::format_number(y), pictures::Colour(0.1f));
+    image.write_png(path);
+}
+
+std::string ply_text(const std::vector<glm::vec3>& p, const std::vector<pictures::Colour>& c) {
+    std::ostringstream s;
+    s << "ply\nformat ascii 1.0\ncomment probeplace: kept probes, coloured by irradiance facing +Y\nelement vertex "
+      << p.size() << "\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\n"
+      << "property uchar green\nproperty uchar blue\nend_header\n";
+    s.precision(9);
+    for (std::size_t i = 0; i < p.size(); ++i)
+        s << p[i].x << ' ' << p[i].y << ' ' << p[i].z << ' ' << std::lround(c[i].x * 255) << ' '
+          << std::lround(c[i].y * 255) << ' ' << std::lround(c[i].z * 255) << '\n';
+    return s.str();
+}
+
+template <class E, class C>
+int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
+    const pp::MetricSettings ms = run_metric(o);
+    const auto probes = rows<E>(s.dense.coefficients);
+    const std::size_t n = s.dense.positions.size();
+    std::vector<std::uint32_t> all(n);
+    for (std::uint32_t i = 0; i < n; ++i) all[i] = i;
+
+    stages.begin("simplify");
+    Builder<C> builder{&s.dense.positions, &s.dense.evaluation_points, 0.0};
+    C connectivity;
+    builder(all, connectivity);
+    if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>) builder.lattice = connectivity.triangulation().lattice();
+    const auto reference = s.dense.reference.empty() ? pp::interpolate_points<E>(connectivity, probes.data())
+                                                     : rows<E>(s.dense.reference);
+    pp::Metric<E> metric(ms);
+    metric.set_reference(reference.data(), reference.size());
+    pp::SimplifySettings ss;
+    ss.target_count = o.target_count;
+    ss.target_fraction = o.target_fraction;
+    ss.tolerance_percent = o.tolerance;
+    ss.threads = std::max(1u, o.threads ? o.threads : std::thread::hardware_concurrency());
+    ss.progress = [&](std::size_t removed, std::size_t, double) { return stages.progress(removed, n); };
+    pp::RemovalRecord record;
+    {
+        pp::Simplifier<E, C> simplifier(connectivity, probes.data(), metric);
+        record = simplifier.run(ss);
+    }
+    check_interrupt();
+    const auto kept = pp::apply_prefix(record, record.order.size(), n);
+    stages.end();
+
+    stages.begin("evaluate");
+    const auto kept_at = [&](const std::vector<glm::vec3>& points) {
+        return interpolate<E, C>(s.dense.positions, kept, probes, points, builder.lattice);
+    };
+    const auto error_of = [&](const std::vector<typename E::Coefficients>& values,
+                              const std::vector<typename E::Coefficients>& truth) {
+        pp::Metric<E> m(ms);
+        m.set_reference(truth.data(), truth.size());
+        double sum = 0.0;
+        for (std::size_t i = 0; i < values.size(); ++i) sum += m.point_error(i, values[i]);
+        return m.to_percent(sum);
+    };
+    const double training_error = error_of(kept_at(s.dense.evaluation_points), reference);
+    const auto dense_at_validation = interpolate<E, C>(s.dense.positions, all, probes, s.validation, builder.lattice);
+    const auto kept_at_validation = kept_at(s.validation);
+    const auto truth = rows<E>(s.validation_truth);
+    const double validation_error = error_of(kept_at_validation, dense_at_validation);
+    const double ground_truth_error = error_of(kept_at_validation, truth);
+    const double dense_ground_truth_error = error_of(dense_at_validation, truth);
+
+    pp::ProbeSet out;
+    out.encoding = s.dense.encoding;
+    for (const auto i : kept) {
+        out.positions.push_back(s.dense.positions[i]);
+        out.coefficients.insert(out.coefficients.end(), s.dense.coefficients.begin() + i * s.dense.row(),
+                                s.dense.coefficients.begin() + (i + 1) * s.dense.row());
+        out.source_indices.push_back(i);
+        if (!s.dense.noise.empty()) out.noise.push_back(s.dense.noise[i]);
+    }
+    if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>) {
+        C final_connectivity;
+        builder(kept, final_connectivity);
+        out.tetrahedra = final_connectivity.triangulation().tetrahedra();
+    }
+    std::vector<typename E::Coefficients> kept_probes;
+    for (const auto i : kept) kept_probes.push_back(probes[i]);
+    const float exposure = exposure_of<E>(probes);
+    const auto colours = probe_colours<E>(kept_probes, exposure);
+    stages.end();
+
+    stages.begin("pictures");
+    const std::string dir = o.out + "/";
+    // Pictures and text are rendered to memory-backed files only at the very end: render first.
+    const std::string tmp_suffix = ".part";
+    draw_error_curve(record, n, o.tolerance, dir + "error_curve.png" + tmp_suffix);
+    draw_views(s.scene, s.dense.positions, out.positions, colours, dir + "views.png" + tmp_suffix);
+    draw_slices<E, C>(s, all, kept, probes, builder.lattice, ms, exposure, dir + "slices.png" + tmp_suffix);
+    stages.end();
+
+    json report;
+    report["format"] = "probeplace/report@1";
+    report["scene"] = s.scene.name;
+    report["input_probes"] = n;
+    report["kept_probes"] = kept.size();
+    report["kept_fraction"] = n ? double(kept.size()) / n : 0.0;
+    report["evaluation_points"] = s.dense.evaluation_points.size();
+    report["validation_points"] = s.validation.size();
+    report["settings"] = {{"encoding", o.encoding}, {"criterion", o.criterion},
+                          {"weights", {ms.weights.luminance, ms.weights.co, ms.weights.cg}},
+                          {"quantity", "irradiance"}, {"directions", ms.directions}, {"epsilon", metric.epsilon()},
+                          {"target_count", o.target_count}, {"target_fraction", o.target_fraction},
+                          {"tolerance_percent", o.tolerance}, {"connectivity", o.connectivity},
+                          {"strategy", "queue"}, {"mode", "eager"}, {"threads", ss.threads},
+                          {"reference", o.reference}, {"seed", o.seed}, {"placement", o.placement},
+                          {"spacing", s.spacing}, {"surface_distance", s.surface_distance},
+                          {"ep_source", o.ep_source}, {"bake_quality", o.quality}};
+    report["placement"] = s.placement;
+    report["bake"] = s.bake;
+    report["initial_error_percent"] = record.initial_error;
+    report["error_percent"] = training_error;
+    report["validation_error_percent"] = validation_error;
+    report["ground_truth_error_percent"] = ground_truth_error;
+    report["dense_ground_truth_error_percent"] = dense_ground_truth_error;
+    report["removal_order"] = record.order;
+    report["error_after_removal"] = record.error_after;
+    report["stop_reason"] = pp::to_string(record.stop);
+    report["cost_evaluations"] = record.cost_evaluations;
+    report["timings_s"] = stages.timings;
+    report["peak_memory_bytes"] = peak_memory_bytes();
+    report["warnings"] = s.warnings;
+
+    char line[512];
+    std::string summary = "probeplace run: " + s.scene.name + "\n";
+    std::snprintf(line, sizeof line, "dense probes      %zu (%s, spacing %.4g; %zu dropped near surfaces, %zu inside geometry)\n",
+                  n, o.placement.c_str(), s.spacing, std::size_t(s.placement.value("dropped_near_surface", 0)),
+                  std::size_t(s.bake.value("dropped_invalid", 0)));
+    summary += line;
+    std::snprintf(line, sizeof line, "kept probes       %zu (%.1f%% of the dense set), stop: %s\n", kept.size(),
+                  100.0 * kept.size() / std::max<std::size_t>(1, n), pp::to_string(record.stop));
+    summary += line;
+    std::snprintf(line, sizeof line, "error (%s)  %.3f%% on %zu EPs, %.3f%% on %zu validation EPs, tolerance %.3g%%\n",
+                  o.criterion.c_str(), training_error, s.dense.evaluation_points.size(), validation_error,
+                  s.validation.size(), o.tolerance);
+    summary += line;
+    std::snprintf(line, sizeof line, "vs ground truth   kept %.3f%%, dense %.3f%% (validation EPs)\n", ground_truth_error,
+                  dense_ground_truth_error);
+    summary += line;
+    std::snprintf(line, sizeof line, "bake              %d samples/probe, mean noise %.3f%%, %.1f s\n",
+                  s.bake.value("samples", 0), 100.0 * s.bake.value("mean_noise", 0.0), s.bake.value("seconds", 0.0));
+    summary += line;
+    std::snprintf(line, sizeof line, "simplify          %.2f s; total %.1f s\n", stages.timings.value("simplify", 0.0),
+                  [&] { double t = 0; for (auto& item : stages.timings.items()) t += item.value().template get<double>(); return t; }());
+    summary += line;
+
+    check_interrupt();
+    // Write: every file atomically; the pictures were rendered to .part files, renamed last.
+    pp::ProbeSet dense_out = s.dense;
+    pp::write_probe_set_vdb(dir + "dense.vdb", dense_out);
+    pp::write_file_atomically(dir + "probes.json", pp::probe_set_json(out).dump() + "\n");
+    pp::write_probe_set_vdb(dir + "probes.vdb", out);
+    pp::write_file_atomically(dir + "probes.ply", ply_text(out.positions, colours));
+    pp::write_file_atomically(dir + "report.json", report.dump(2) + "\n");
+    for (const char* png : {"error_curve.png", "views.png", "slices.png"})
+        if (std::rename((dir + png + tmp_suffix).c_str(), (dir + png).c_str()) != 0)
+            throw pp::FileError(dir + png + ": cannot replace the file");
+    pp::write_file_atomically(dir + "summary.txt", summary);
+    std::fputs(summary.c_str(), stdout);
+    return 0;
+}
+
+template <class E>
+int finish_connectivity(const RunOptions& o, Setup& s, StageReporter& st) {
+    if (o.connectivity == "delaunay") return finish<E, pp::DelaunayConnectivity>(o, s, st);
+    if (o.connectivity == "knn:4") return finish<E, pp::KNearestConnectivity<4>>(o, s, st);
+    if (o.connectivity == "knn:8") return finish<E, pp::KNearestConnectivity<8>>(o, s, st);
+    throw pp::InputError("--connectivity: expected delaunay, knn:4 or knn:8, got \"" + o.connectivity + "\"");
+}
+
+int pipeline(const RunOptions& o) {
+    StageReporter stages;
+    Setup s = prepare(o, stages);
+    if (o.encoding == "sh2") {
+        bake_setup<pp::SH2>(o, s, stages);
+        return finish_connectivity<pp::SH2>(o, s, stages);
+    }
+    if (o.encoding == "sh3") {
+        bake_setup<pp::SH3>(o, s, stages);
+        return finish_connectivity<pp::SH3>(o, s, stages);
+    }
+    bake_setup<pp::AmbientCube>(o, s, stages);
+    return finish_connectivity<pp::AmbientCube>(o, s, stages);
+}
+
+}  // namespace
+
+int run_pipeline(const RunOptions& options) {
+    struct sigaction action {};
+    action.sa_handler = on_interrupt;
+    sigemptyset(&action.sa_mask);
+    sigaction(SIGINT, &action, nullptr);
+    try {
+        return pipeline(options);
+    } catch (const pp::Cancelled&) {
+        // Remove the rendered pictures that were not yet renamed into place.
+        for (const char* png : {"error_curve.png", "views.png", "slices.png"})
+            std::remove((options.out + "/" + png + ".part").c_str());
+        std::fprintf(stderr, "probeplace run: interrupted; no output was written\n");
+        return 130;
+    } catch (...) {
+        for (const char* png : {"error_curve.png", "views.png", "slices.png"})
+            std::remove((options.out + "/" + png + ".part").c_str());
+        throw;
+    }
+}
+
+}  // namespace probeplace_cli

@@ -1,0 +1,272 @@
+// The Setup stage of `probeplace run` as reusable steps (run.cpp and the quality benchmarks):
+// scene, dense placement and culling, EP scatter outside geometry, bake and ground truth.
+#pragma once
+
+#include "common.hpp"
+
+#include <probeplace/bake.hpp>
+#include <probeplace/scene.hpp>
+#include <probeplace/vdb/placement.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <map>
+#include <sys/stat.h>
+
+namespace probeplace_cli {
+
+inline std::atomic<bool> g_interrupted{false};
+inline void on_interrupt(int) { g_interrupted = true; }
+
+inline void check_interrupt() {
+    if (g_interrupted) throw pp::Cancelled();
+}
+
+/// Stage lines, and a progress bar with rate and ETA when stderr is a terminal.
+class StageReporter {
+public:
+    StageReporter() : tty_(::isatty(2)) {}
+    void begin(const std::string& name) {
+        name_ = name;
+        start_ = std::chrono::steady_clock::now();
+        last_ = {};
+        std::fprintf(stderr, "probeplace run: %s...\n", name.c_str());
+    }
+    /// Returns false once Ctrl-C was pressed (long stages then stop).
+    bool progress(std::size_t done, std::size_t total) {
+        if (g_interrupted) return false;
+        if (!tty_ || total == 0) return true;
+        const auto now = std::chrono::steady_clock::now();
+        if (done < total && now - last_ < std::chrono::milliseconds(200)) return true;
+        last_ = now;
+        const double elapsed = seconds_since(start_), rate = done / std::max(elapsed, 1e-9);
+        const int width = 30, filled = static_cast<int>(width * done / total);
+        std::fprintf(stderr, "\r  %-10s [%s%s] %5.1f%% %8.1f/s ETA %5.0fs ", name_.c_str(), std::string(filled, '#').c_str(),
+                     std::string(width - filled, ' ').c_str(), 100.0 * done / total, rate,
+                     done ? (total - done) / std::max(rate, 1e-9) : 0.0);
+        if (done == total) std::fprintf(stderr, "\n");
+        return true;
+    }
+    double end() {
+        const double s = seconds_since(start_);
+        timings[name_] = s;
+        return s;
+    }
+    json timings = json::object();
+
+private:
+    bool tty_;
+    std::string name_;
+    std::chrono::steady_clock::time_point start_, last_{};
+};
+
+inline pp::MetricSettings run_metric(const RunOptions& o) {
+    Options m;
+    m.criterion = o.criterion;
+    return metric_settings(m);
+}
+
+inline double box_volume(const std::vector<pp::PlacementBox>& v) {
+    double sum = 0.0;
+    for (const auto& b : v) sum += double(b.max.x - b.min.x) * (b.max.y - b.min.y) * (b.max.z - b.min.z);
+    return sum;
+}
+
+/// Everything the templated part needs and returns.
+struct Setup {
+    pp::Scene scene;
+    std::vector<pp::PlacementBox> volumes;
+    double spacing = 0.0, surface_distance = 0.0;
+    std::vector<glm::vec3> placed;           // dense positions after culling, before the bake
+    pp::ProbeSet dense;                      // baked, invalid probes dropped; EPs; reference when ground truth
+    std::vector<glm::vec3> validation;       // validation EPs
+    std::vector<float> validation_truth;     // ground truth at the validation EPs
+    json placement = json::object(), bake = json::object();
+    std::vector<std::string> warnings;
+};
+
+template <class E>
+std::vector<typename E::Coefficients> rows(const std::vector<float>& flat) { return unflatten<E>(flat); }
+
+/// Interpolation of probes `ids` (a subset of `positions`) at `points` with connectivity C.
+template <class E, class C>
+std::vector<typename E::Coefficients> interpolate(const std::vector<glm::vec3>& positions, const std::vector<std::uint32_t>& ids,
+                                                  const std::vector<typename E::Coefficients>& probes,
+                                                  const std::vector<glm::vec3>& points, double lattice) {
+    C connectivity;
+    Builder<C>{&positions, &points, lattice}(ids, connectivity);
+    std::vector<typename E::Coefficients> local;
+    for (const auto i : ids) local.push_back(probes[i]);
+    return pp::interpolate_points<E>(connectivity, local.data());
+}
+
+/// Loads the scene, places and culls the dense probes, and scatters the EPs (not yet baked).
+inline Setup prepare(const RunOptions& o, StageReporter& stages) {
+    Setup s;
+    if (o.builtin.empty() == o.scene_file.empty())
+        throw pp::InputError("give a scene file or --builtin NAME (one of them)");
+    for (const auto& [name, value] : {std::pair<const char*, const std::string*>{"--placement", &o.placement},
+                                      {"--ep-source", &o.ep_source}, {"--reference", &o.reference},
+                                      {"--bake-quality", &o.quality}, {"--encoding", &o.encoding}}) {
+        static const std::map<std::string, std::vector<std::string>> allowed = {
+            {"--placement", {"grid", "jittered", "poisson"}}, {"--ep-source", {"free", "walkable"}},
+            {"--reference", {"dense", "ground-truth"}}, {"--bake-quality", {"draft", "default", "high"}},
+            {"--encoding", {"sh2", "sh3", "ambient_cube"}}};
+        const auto& options = allowed.at(name);
+        if (std::find(options.begin(), options.end(), *value) == options.end())
+            throw pp::InputError(std::string(name) + ": unknown value \"" + *value + "\"");
+    }
+    run_metric(o);  // checks --criterion early
+    // The output folder must exist (or be creatable) and be writable before hours of baking.
+    ::mkdir(o.out.c_str(), 0777);
+    {
+        const std::string probe = o.out + "/.probeplace-write-test";
+        std::ofstream test(probe);
+        if (!test) throw pp::FileError(o.out + ": the output folder cannot be created or written");
+        test.close();
+        std::remove(probe.c_str());
+    }
+
+    stages.begin("scene");
+    if (!o.builtin.empty()) {
+        s.scene = pp::builtin_scene(o.builtin);
+    } else {
+        pp::LoadedScene loaded = pp::read_scene(o.scene_file);
+        s.scene = std::move(loaded.scene);
+        s.warnings = loaded.warnings;
+    }
+    if (s.scene.name.empty()) s.scene.name = o.scene_file;
+    if (s.scene.probe_volumes.empty()) {
+        pp::Box b = s.scene.bounds();
+        const glm::vec3 inset = 0.02f * b.extent();
+        s.scene.probe_volumes.push_back({b.min + inset, b.max - inset});
+        s.warnings.push_back("no probe volume given: using the scene bounds inset by 2%");
+    }
+    s.volumes = pp::volumes_in_scene(s.scene.probe_volumes, s.scene.bounds(), s.warnings);
+    if (s.volumes.empty()) throw pp::InputError("the probe volume is empty (no volume overlaps the scene)");
+    for (const auto& w : s.warnings) std::fprintf(stderr, "probeplace run: warning: %s\n", w.c_str());
+    stages.end();
+
+    stages.begin("placement");
+    s.spacing = o.spacing > 0 ? o.spacing : std::cbrt(box_volume(s.volumes) / 1000.0);
+    s.surface_distance = o.surface_distance > 0 ? o.surface_distance : 0.25 * s.spacing;
+    std::vector<glm::vec3> dense = o.placement == "grid"       ? pp::place_grid(s.volumes, s.spacing)
+                                   : o.placement == "jittered" ? pp::place_jittered_grid(s.volumes, s.spacing, 1.0, o.seed)
+                                                               : pp::place_poisson_disk(s.volumes, s.spacing, o.seed);
+    const double voxel = std::min(s.spacing, 4.0 * s.surface_distance) / 4.0;
+    const pp::DistanceField field = pp::scene_distance_field(s.scene, voxel, s.surface_distance + 4.0 * voxel * std::sqrt(3.0));
+    pp::CullReport culled;
+    dense = pp::cull_probes(dense, field, s.surface_distance, o.offset_probes, culled, &s.volumes);
+    if (dense.size() < 5)
+        throw pp::InputError("the probe volume is empty: " + std::to_string(dense.size()) +
+                             " probes are left after culling at " + std::to_string(s.surface_distance) + " from surfaces");
+    s.placement = {{"strategy", o.placement}, {"spacing", s.spacing}, {"placed", culled.input}, {"kept", culled.kept},
+                   {"moved", culled.moved}, {"dropped_near_surface", culled.dropped_near_surface},
+                   {"surface_distance", s.surface_distance}};
+
+    pp::OccupancySettings occupancy;
+    occupancy.voxel_size = std::max(voxel, 0.25 * s.spacing);
+    occupancy.clearance = s.surface_distance;
+    if (o.ep_source == "walkable") {
+        occupancy.source = pp::OccupancySettings::Source::walkable;
+        const double height = s.volumes[0].max.y - s.volumes[0].min.y;
+        occupancy.band_min = 0.1 * height;
+        occupancy.band_max = 0.6 * height;
+        if (!o.walkable_band.empty() &&
+            std::sscanf(o.walkable_band.c_str(), "%lf,%lf", &occupancy.band_min, &occupancy.band_max) != 2)
+            throw pp::InputError("--walkable-band: expected LO,HI, got \"" + o.walkable_band + "\"");
+    }
+    auto ep_volumes = s.scene.evaluation_volumes.empty() ? s.volumes
+                                                         : pp::volumes_in_scene(s.scene.evaluation_volumes, s.scene.bounds(), s.warnings);
+    const auto mask = pp::evaluation_occupancy(s.scene, field, ep_volumes, occupancy);
+    // The unsigned distance field cannot tell the inside of a closed object from free space; the
+    // bake's back-face validity can. Scatter, drop EPs inside geometry, and top up from new seeds.
+    pp::EmbreeDevice device;
+    pp::EmbreeScene embree(device, s.scene);
+    pp::PathTracer tracer(s.scene, embree);
+    std::size_t dropped_eps = 0;
+    const auto scatter_valid = [&](std::size_t count, std::uint64_t seed) {
+        std::vector<glm::vec3> out;
+        for (int round = 0; round < 8 && out.size() < count; ++round) {
+            const auto candidates = pp::scatter_points(*mask, count - out.size(), seed + 0x51ED2701ull * round);
+            const auto validity = pp::point_validity(tracer, candidates, 64, seed, o.threads);
+            for (std::size_t i = 0; i < candidates.size(); ++i) {
+                if (validity[i] <= s.scene.bake.validity_threshold) out.push_back(candidates[i]);
+                else ++dropped_eps;
+            }
+        }
+        return out;
+    };
+    const std::vector<glm::vec3> eps = scatter_valid(o.eps, o.seed);
+    s.validation = scatter_valid(o.validation_eps, o.seed + 0x9E3779B97F4A7C15ull);
+    s.placement["evaluation_points_inside_geometry_dropped"] = dropped_eps;
+    if (eps.empty()) throw pp::InputError("no evaluation points: the EP occupancy is empty");
+    s.dense.evaluation_points = eps;
+    s.placement["evaluation_voxels"] = mask->activeVoxelCount();
+    stages.end();
+    check_interrupt();
+
+    s.placed = dense;
+    return s;
+}
+
+/// Bakes the dense probes (dropping those the validity test finds inside geometry), the ground
+/// truth at the validation EPs, and at the training EPs when the reference is the ground truth.
+template <class E>
+void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
+    const std::vector<glm::vec3> dense = s.placed;
+    const std::vector<glm::vec3> eps = s.dense.evaluation_points;
+    pp::BakeSettings settings = s.scene.bake;
+    settings.samples = o.samples > 0 ? o.samples : o.quality == "draft" ? 4096 : o.quality == "high" ? 131072 : settings.samples;
+    if (o.bounces >= 0) settings.bounces = o.bounces;
+    settings.seed = o.seed;
+    settings.virtual_offset = o.virtual_offset;
+    pp::EmbreeDevice device;
+    pp::EmbreeScene embree(device, s.scene);
+    pp::PathTracer tracer(s.scene, embree);
+    pp::BakeOptions options;
+    options.threads = o.threads;
+    options.progress = [&](std::size_t d, std::size_t t) { return stages.progress(d, t); };
+
+    stages.begin("bake " + std::to_string(dense.size()) + " probes");
+    const pp::BakeResult baked = pp::bake_points<E>(tracer, dense, settings, options);
+    const double bake_seconds = stages.end();
+    s.dense.encoding = E::kName;
+    const std::size_t row = 3 * E::kCount;
+    std::size_t invalid = 0, offset = 0;
+    double noise = 0.0;
+    for (std::size_t i = 0; i < dense.size(); ++i) {
+        offset += baked.offset[i];
+        if (!baked.valid[i]) {
+            ++invalid;
+            continue;
+        }
+        s.dense.positions.push_back(baked.positions[i]);
+        s.dense.coefficients.insert(s.dense.coefficients.end(), baked.coefficients.begin() + i * row,
+                                    baked.coefficients.begin() + (i + 1) * row);
+        s.dense.noise.push_back(baked.noise[i]);
+        noise += baked.noise[i];
+    }
+    if (s.dense.positions.size() < 5)
+        throw pp::InputError("only " + std::to_string(s.dense.positions.size()) +
+                             " valid probes are left after the bake's validity test; widen the probe volume or reduce the spacing");
+    settings.virtual_offset = false;  // EPs are where they are
+    stages.begin("ground truth at " + std::to_string(s.validation.size()) + " validation EPs");
+    s.validation_truth = pp::bake_points<E>(tracer, s.validation, settings, options).coefficients;
+    const double truth_seconds = stages.end();
+    if (o.reference == "ground-truth") {
+        stages.begin("ground truth at " + std::to_string(eps.size()) + " EPs");
+        s.dense.reference = pp::bake_points<E>(tracer, eps, settings, options).coefficients;
+        stages.end();
+    }
+    s.bake = {{"samples", settings.samples}, {"batches", settings.batches}, {"bounces", settings.bounces},
+              {"seed", settings.seed}, {"indirect_only", settings.indirect_only}, {"seconds", bake_seconds},
+              {"ground_truth_seconds", truth_seconds}, {"rays", baked.rays},
+              {"mean_noise", noise / std::max<std::size_t>(1, s.dense.positions.size())},
+              {"dropped_invalid", invalid}, {"virtual_offsets", offset},
+              {"validity_threshold", settings.validity_threshold}};
+    check_interrupt();
+}
+
+}  // namespace probeplace_cli

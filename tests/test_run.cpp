@@ -1,0 +1,224 @@
+// `probeplace run` end to end on the built-in Cornell box at small sizes: the outputs exist and
+// parse, the report agrees with probes.json, the errors respect the tolerance, the PNGs decode and
+// are not flat, the engine example reproduces the library's interpolation, the same seed gives
+// the same bytes for 1 and 2 threads, and bad input (or Ctrl-C) leaves no files behind.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <dirent.h>
+#include <fcntl.h>
+#include <fstream>
+#include <sstream>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <thread>
+#include <unistd.h>
+
+#include <stb/stb_image.h>
+
+#include "probeplace/core.hpp"
+#include "probeplace/io/probe_set.hpp"
+#include "probeplace/vdb.hpp"
+
+using namespace probeplace;
+using nlohmann::json;
+
+namespace {
+
+std::string root() {
+    static const std::string d = [] {
+        const std::string p = ::testing::TempDir() + "/probeplace_run_test_" + std::to_string(::getpid());
+        (void)std::system(("rm -rf '" + p + "' && mkdir -p '" + p + "'").c_str());
+        return p;
+    }();
+    return d;
+}
+
+struct Result {
+    int code;
+    std::string err;
+};
+Result run(const std::string& args) {
+    const std::string err = root() + "/stderr.txt";
+    const int status = std::system((std::string(PROBEPLACE_CLI) + " run " + args + " > /dev/null 2> '" + err + "'").c_str());
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, read_file(err)};
+}
+
+std::vector<std::string> files_in(const std::string& dir) {
+    std::vector<std::string> out;
+    if (DIR* d = ::opendir(dir.c_str())) {
+        while (const dirent* e = ::readdir(d))
+            if (e->d_name[0] != '.') out.push_back(e->d_name);
+        ::closedir(d);
+    }
+    return out;
+}
+
+const std::string kSmall = "--builtin cornell-box --spacing 0.3 --samples 512 --eps 600 --validation-eps 300 --seed 3";
+
+/// One small run shared by the tests that only read its outputs.
+const std::string& small_run() {
+    static const std::string out = [] {
+        const std::string d = root() + "/small";
+        const Result r = run(kSmall + " --threads 2 --out " + d);
+        EXPECT_EQ(r.code, 0) << r.err;
+        return d;
+    }();
+    return out;
+}
+
+}  // namespace
+
+TEST(Run, WritesEveryOutputAndTheyAgree) {
+    const std::string d = small_run();
+    for (const char* f : {"dense.vdb", "probes.json", "probes.vdb", "probes.ply", "report.json", "summary.txt",
+                          "error_curve.png", "views.png", "slices.png"})
+        EXPECT_TRUE(std::ifstream(d + "/" + f).good()) << f;
+    const ProbeSet kept = read_probe_set(d + "/probes.json");
+    const ProbeSet kept_vdb = read_probe_set_vdb(d + "/probes.vdb");
+    const ProbeSet dense = read_probe_set_vdb(d + "/dense.vdb");
+    const json report = json::parse(read_file(d + "/report.json"));
+    EXPECT_EQ(report["format"], "probeplace/report@1");
+    EXPECT_EQ(report["kept_probes"].get<std::size_t>(), kept.positions.size());
+    EXPECT_EQ(report["input_probes"].get<std::size_t>(), dense.positions.size());
+    EXPECT_LE(kept.positions.size(), dense.positions.size());
+    EXPECT_EQ(kept_vdb.positions, kept.positions);
+    EXPECT_EQ(kept_vdb.coefficients, kept.coefficients);
+    EXPECT_EQ(dense.evaluation_points.size(), report["evaluation_points"].get<std::size_t>());
+    EXPECT_EQ(report["removal_order"].size(), dense.positions.size() - kept.positions.size());
+    EXPECT_LE(report["error_percent"].get<double>(), 3.0 + 1e-9);
+    for (const char* key : {"validation_error_percent", "ground_truth_error_percent", "dense_ground_truth_error_percent"})
+        EXPECT_TRUE(report[key].is_number()) << key;
+    // Every kept probe is its dense source probe, coefficients and all.
+    ASSERT_EQ(kept.source_indices.size(), kept.positions.size());
+    for (std::size_t i = 0; i < kept.positions.size(); ++i) {
+        const std::uint32_t s = kept.source_indices[i];
+        ASSERT_LT(s, dense.positions.size());
+        EXPECT_EQ(kept.positions[i], dense.positions[s]);
+        for (std::size_t k = 0; k < kept.row(); ++k)
+            EXPECT_EQ(kept.coefficients[i * kept.row() + k], dense.coefficients[s * dense.row() + k]);
+    }
+    EXPECT_FALSE(kept.tetrahedra.empty());
+    const std::string ply = read_file(d + "/probes.ply");
+    EXPECT_NE(ply.find("element vertex " + std::to_string(kept.positions.size()) + "\n"), std::string::npos);
+    EXPECT_NE(read_file(d + "/summary.txt").find("kept probes"), std::string::npos);
+}
+
+TEST(Run, PicturesDecodeAndAreNotFlat) {
+    const std::string d = small_run();
+    for (const char* f : {"error_curve.png", "views.png", "slices.png"}) {
+        int w = 0, h = 0, c = 0;
+        unsigned char* pixels = stbi_load((d + "/" + f).c_str(), &w, &h, &c, 3);
+        ASSERT_NE(pixels, nullptr) << f;
+        EXPECT_GT(w, 100);
+        EXPECT_GT(h, 100);
+        std::size_t distinct = 0;
+        std::vector<std::size_t> seen(1 << 15, 0);
+        for (int i = 0; i < w * h; ++i) {
+            const int key = (pixels[3 * i] >> 3) << 10 | (pixels[3 * i + 1] >> 3) << 5 | (pixels[3 * i + 2] >> 3);
+            distinct += seen[key]++ == 0;
+        }
+        const std::size_t background = *std::max_element(seen.begin(), seen.end());
+        // Axes, text, curves, probes, colour ramps: several colours and over 2% of the pixels drawn.
+        EXPECT_GE(distinct, 4u) << f;
+        EXPECT_GT(double(w * h - background), 0.02 * w * h) << f;
+        if (std::string(f) == "slices.png") {
+            EXPECT_GT(distinct, 50u);  // shaded irradiance and the heat map
+        }
+        stbi_image_free(pixels);
+    }
+}
+
+// The engine example (runtime.hpp alone) gives the library's interpolation at the EPs.
+TEST(Run, EngineRuntimeReproducesTheLibrary) {
+    const std::string d = small_run();
+    const ProbeSet kept = read_probe_set(d + "/probes.json");
+    const ProbeSet dense = read_probe_set_vdb(d + "/dense.vdb");
+    std::ostringstream points;
+    points.precision(9);
+    for (const auto& p : dense.evaluation_points) points << p.x << ' ' << p.y << ' ' << p.z << '\n';
+    std::ofstream(d + "/points.txt") << points.str();
+    const int status = std::system((std::string(PROBEPLACE_ENGINE_RUNTIME) + " '" + d + "/probes.json' '" + d +
+                                    "/points.txt' '" + d + "/engine.txt'").c_str());
+    ASSERT_EQ(WEXITSTATUS(status), 0);
+    DelaunayConnectivity connectivity;
+    connectivity.build(kept.positions.data(), kept.positions.size());
+    connectivity.attach_points(dense.evaluation_points.data(), dense.evaluation_points.size());
+    std::vector<SH3::Coefficients> probes(kept.positions.size());
+    for (std::size_t i = 0; i < probes.size(); ++i)
+        for (int k = 0; k < 9; ++k)
+            for (int c = 0; c < 3; ++c) probes[i][k][c] = kept.coefficients[i * 27 + 3 * k + c];
+    const auto library = interpolate_points<SH3>(connectivity, probes.data());
+    std::ifstream engine(d + "/engine.txt");
+    double worst = 0.0;
+    for (std::size_t i = 0; i < library.size(); ++i)
+        for (int k = 0; k < 9; ++k)
+            for (int c = 0; c < 3; ++c) {
+                float v = 0.0f;
+                ASSERT_TRUE(engine >> v) << i;
+                worst = std::max(worst, double(std::fabs(v - library[i][k][c])));
+            }
+    EXPECT_LT(worst, 1e-4);  // float barycentrics in the engine vs double in the library
+}
+
+TEST(Run, SameSeedSameBytesForOneAndTwoThreads) {
+    const std::string one = root() + "/one";
+    const Result r = run(kSmall + " --threads 1 --out " + one);
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(read_file(one + "/probes.json"), read_file(small_run() + "/probes.json"));
+}
+
+TEST(Run, BadInputFailsClearlyAndWritesNothing) {
+    struct Case {
+        std::string args, expect;
+    };
+    std::ofstream(root() + "/typo.json") << R"({"builtin": "cornell-box", "lihgts": []})";
+    std::ofstream(root() + "/badmesh.json") << R"({"meshes": [{"file": "broken.obj"}]})";
+    std::ofstream(root() + "/broken.obj") << "v 0 0 0\nv 1 0\nf 1 2 3\n";
+    std::ofstream(root() + "/outside.json")
+        << R"({"builtin": "cornell-box", "probe_volumes": [{"min": [10, 10, 10], "max": [11, 11, 11]}]})";
+    std::ofstream(root() + "/a_file") << "not a folder";
+    const std::vector<Case> cases = {
+        {root() + "/absent.json", "absent.json: cannot open"},
+        {root() + "/typo.json", "/lihgts: unknown key"},
+        {root() + "/badmesh.json", "broken.obj:2"},
+        {root() + "/outside.json", "probe volume is empty"},
+        {"--builtin nowhere", "unknown built-in scene"},
+    };
+    for (std::size_t i = 0; i < cases.size(); ++i) {
+        const std::string out = root() + "/bad" + std::to_string(i);
+        const Result r = run(cases[i].args + " --out " + out + " --samples 64");
+        EXPECT_EQ(r.code, 2) << cases[i].args;
+        EXPECT_NE(r.err.find(cases[i].expect), std::string::npos) << r.err;
+        EXPECT_TRUE(files_in(out).empty()) << cases[i].args;
+    }
+    const Result unwritable = run("--builtin cornell-box --out " + root() + "/a_file/sub");
+    EXPECT_EQ(unwritable.code, 2);
+    EXPECT_NE(unwritable.err.find("cannot be created or written"), std::string::npos) << unwritable.err;
+}
+
+// Ctrl-C during the bake: exit 130, a message, and no file in the output folder.
+TEST(Run, InterruptMidBakeLeavesNoFiles) {
+    const std::string out = root() + "/interrupted";
+    const pid_t child = ::fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+        const int devnull = ::open("/dev/null", O_WRONLY);
+        ::dup2(devnull, 1);
+        ::dup2(devnull, 2);
+        ::execl(PROBEPLACE_CLI, PROBEPLACE_CLI, "run", "--builtin", "cornell-box", "--spacing", "0.1", "--out", out.c_str(),
+                static_cast<char*>(nullptr));
+        ::_exit(127);
+    }
+    // Wait until the bake has started (the folder exists; placement takes well under a second).
+    std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+    ::kill(child, SIGINT);
+    int status = 0;
+    ::waitpid(child, &status, 0);
+    ASSERT_TRUE(WIFEXITED(status));
+    EXPECT_EQ(WEXITSTATUS(status), 130);
+    EXPECT_TRUE(files_in(out).empty());
+}
