@@ -15,3 +15,11 @@ if(CGAL_FOUND)
   target_compile_definitions(probeplace_benchmarks PRIVATE PROBEPLACE_BENCH_CGAL=1)
   target_compile_options(probeplace_benchmarks PRIVATE -Wno-pedantic)
 endif()
+
+# Quality figures of the whole pipeline (not timings): see the file comment.
+add_executable(probeplace_quality quality.cpp)
+target_link_libraries(probeplace_quality PRIVATE probeplace::knn probeplace::io probeplace::vdb probeplace::bake)
+target_compile_definitions(probeplace_quality PRIVATE
+  PROBEPLACE_SHARED_SCENES_DIR="${PROJECT_SOURCE_DIR}/../shared/scenes")
+probeplace_own_target(probeplace_quality)
+probeplace_uses_openmesh(probeplace_quality)

@@ -102,9 +102,10 @@ std::vector<typename E::Coefficients> interpolate(const std::vector<glm::vec3>& 
 }
 
 /// Loads the scene, places and culls the dense probes, and scatters the EPs (not yet baked).
-inline Setup prepare(const RunOptions& o, StageReporter& stages) {
+/// `given` (may be null) replaces the scene file or built-in (benchmarks build scenes in code).
+inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene* given = nullptr) {
     Setup s;
-    if (o.builtin.empty() == o.scene_file.empty())
+    if (!given && o.builtin.empty() == o.scene_file.empty())
         throw pp::InputError("give a scene file or --builtin NAME (one of them)");
     for (const auto& [name, value] : {std::pair<const char*, const std::string*>{"--placement", &o.placement},
                                       {"--ep-source", &o.ep_source}, {"--reference", &o.reference},
@@ -129,7 +130,9 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages) {
     }
 
     stages.begin("scene");
-    if (!o.builtin.empty()) {
+    if (given) {
+        s.scene = *given;
+    } else if (!o.builtin.empty()) {
         s.scene = pp::builtin_scene(o.builtin);
     } else {
         pp::LoadedScene loaded = pp::read_scene(o.scene_file);

@@ -1,0 +1,243 @@
+// probeplace_quality: the pipeline's quality, measured (the figures in the README and the issue
+// note). For each scene (built-in Cornell box and two-rooms; Sponza from ../shared/scenes with
+// its README's lighting, skipped when absent):
+//   1. the tolerance point: probes kept at 3% with the luminance and the chrominance criterion;
+//   2. against baselines at 10%, 25% and 50% of the dense count: our set (luminance criterion),
+//      the dense probes nearest to a uniform coarser grid, and a random subset, each measured on
+//      the training EPs, the validation EPs and against the ground truth at the validation EPs
+//      (all with the luminance metric);
+//   3. Fig. 1 of the paper (Cornell box): at the luminance 3% count, the fraction of kept probes
+//      within 0.25 of the red or green wall, chrominance against luminance;
+//   4. light leak (two-rooms): the ground-truth error at validation EPs in the unlit room within
+//      1.5 of the doorway, for the dense set and ours.
+// Usage: probeplace_quality [--quick] [scene...]   (--quick: draft bake, fewer EPs)
+#include "../examples/probeplace/setup.hpp"
+#include "../tests/shared_scenes.hpp"
+
+#include <cstring>
+#include <random>
+
+using namespace probeplace_cli;
+
+namespace {
+
+using E = pp::SH3;
+using C = pp::DelaunayConnectivity;
+
+struct Sets {
+    std::vector<std::uint32_t> all;
+    std::vector<typename E::Coefficients> probes;
+};
+
+double error_of(const pp::MetricSettings& ms, const std::vector<E::Coefficients>& values,
+                const std::vector<E::Coefficients>& truth, const std::vector<std::size_t>* subset = nullptr) {
+    pp::Metric<E> m(ms);
+    std::vector<E::Coefficients> t, v;
+    if (subset) {
+        for (const auto i : *subset) {
+            t.push_back(truth[i]);
+            v.push_back(values[i]);
+        }
+    } else {
+        t = truth;
+        v = values;
+    }
+    m.set_reference(t.data(), t.size());
+    double sum = 0.0;
+    for (std::size_t i = 0; i < v.size(); ++i) sum += m.point_error(i, v[i]);
+    return m.to_percent(sum);
+}
+
+pp::RemovalRecord simplify_to(const Setup& s, const std::vector<E::Coefficients>& probes, const pp::MetricSettings& ms,
+                              const std::vector<E::Coefficients>& reference) {
+    std::vector<std::uint32_t> all(s.dense.positions.size());
+    for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
+    C connectivity;
+    Builder<C>{&s.dense.positions, &s.dense.evaluation_points, 0.0}(all, connectivity);
+    pp::Metric<E> metric(ms);
+    metric.set_reference(reference.data(), reference.size());
+    pp::SimplifySettings ss;
+    ss.tolerance_percent = -1.0;  // the whole record down to 10%: any prefix is a smaller set
+    ss.target_fraction = 0.1;
+    ss.threads = 2;
+    pp::Simplifier<E, C> simplifier(connectivity, probes.data(), metric);
+    return simplifier.run(ss);
+}
+
+std::size_t tolerance_count(const pp::RemovalRecord& r, std::size_t n, double tolerance) {
+    std::size_t removed = 0;
+    while (removed < r.error_after.size() && r.error_after[removed] <= tolerance) ++removed;
+    return n - removed;
+}
+
+/// The dense probes nearest to a uniform grid with about `count` points over the probe volumes.
+std::vector<std::uint32_t> grid_subset(const Setup& s, std::size_t count) {
+    const std::size_t n = s.dense.positions.size();
+    double spacing = std::cbrt(box_volume(s.volumes) / double(count));
+    std::vector<std::uint32_t> best;
+    for (int attempt = 0; attempt < 40; ++attempt) {  // adjust the spacing until the count is nearest
+        std::vector<std::uint8_t> taken(n, 0);
+        std::vector<std::uint32_t> out;
+        for (const auto& g : pp::place_grid(s.volumes, spacing)) {
+            std::uint32_t nearest = 0;
+            float d = 1e30f;
+            for (std::uint32_t i = 0; i < n; ++i) {
+                const float e = glm::distance(g, s.dense.positions[i]);
+                if (e < d) { d = e; nearest = i; }
+            }
+            if (!taken[nearest]) { taken[nearest] = 1; out.push_back(nearest); }
+        }
+        std::sort(out.begin(), out.end());
+        if (best.empty() || std::llabs(long(out.size()) - long(count)) < std::llabs(long(best.size()) - long(count))) best = out;
+        if (out.size() == count) break;
+        spacing *= std::cbrt(double(out.size()) / double(count));
+    }
+    return best;
+}
+
+void scene_report(const std::string& name, const pp::Scene* given, bool quick, json& all_results) {
+    RunOptions o;
+    if (!given) o.builtin = name;
+    o.quality = quick ? "draft" : "default";
+    o.eps = quick ? 1500 : 4000;
+    o.validation_eps = quick ? 800 : 2000;
+    if (name == "sponza") {
+        o.spacing = 12.0;
+        o.ep_source = "walkable";
+        o.walkable_band = "2,20";
+        o.quality = "draft";
+    }
+    StageReporter stages;
+    Setup s = prepare(o, stages, given);
+    bake_setup<E>(o, s, stages);
+    const std::size_t n = s.dense.positions.size();
+    const auto probes = rows<E>(s.dense.coefficients);
+    std::vector<std::uint32_t> all(n);
+    for (std::uint32_t i = 0; i < n; ++i) all[i] = i;
+    const auto reference = interpolate<E, C>(s.dense.positions, all, probes, s.dense.evaluation_points, 0.0);
+    const auto dense_validation = interpolate<E, C>(s.dense.positions, all, probes, s.validation, 0.0);
+    const auto truth = rows<E>(s.validation_truth);
+    Options lum_o, chroma_o;
+    chroma_o.criterion = "chrominance";
+    const pp::MetricSettings lum = metric_settings(lum_o), chroma = metric_settings(chroma_o);
+
+    stages.begin("simplify (luminance, chrominance)");
+    const pp::RemovalRecord lum_record = simplify_to(s, probes, lum, reference);
+    const auto chroma_reference = reference;
+    const pp::RemovalRecord chroma_record = simplify_to(s, probes, chroma, chroma_reference);
+    stages.end();
+    const std::size_t lum_count = tolerance_count(lum_record, n, 3.0), chroma_count = tolerance_count(chroma_record, n, 3.0);
+
+    json result;
+    result["dense_probes"] = n;
+    result["evaluation_points"] = s.dense.evaluation_points.size();
+    result["validation_points"] = s.validation.size();
+    result["bake_samples"] = s.bake["samples"];
+    result["mean_bake_noise"] = s.bake["mean_noise"];
+    result["kept_at_3_percent"] = {{"luminance", lum_count}, {"chrominance", chroma_count},
+                                   {"luminance_fraction", double(lum_count) / n},
+                                   {"chrominance_fraction", double(chroma_count) / n}};
+    result["dense_ground_truth_error"] = error_of(lum, dense_validation, truth);
+    std::printf("\n## %s: %zu dense probes, %zu EPs, %zu validation EPs\n", name.c_str(), n,
+                s.dense.evaluation_points.size(), s.validation.size());
+    std::printf("kept at 3%%: luminance %zu (%.1f%%), chrominance %zu (%.1f%%); dense set vs ground truth %.2f%%\n",
+                lum_count, 100.0 * lum_count / n, chroma_count, 100.0 * chroma_count / n,
+                result["dense_ground_truth_error"].get<double>());
+    std::printf("| fraction | set | probes | training EPs | validation EPs | ground truth |\n|---|---|---|---|---|---|\n");
+    std::mt19937 random(7);
+    json baselines = json::array();
+    for (const double fraction : {0.5, 0.25, 0.1}) {
+        const std::size_t k = std::max<std::size_t>(5, static_cast<std::size_t>(std::lround(fraction * n)));
+        std::vector<std::uint32_t> ours = pp::apply_prefix(lum_record, std::min(lum_record.order.size(), n - k), n);
+        std::vector<std::uint32_t> random_set = all;
+        std::shuffle(random_set.begin(), random_set.end(), random);
+        random_set.resize(k);
+        std::sort(random_set.begin(), random_set.end());
+        const std::pair<const char*, std::vector<std::uint32_t>> sets[3] = {
+            {"ours (luminance)", ours}, {"uniform grid", grid_subset(s, k)}, {"random", random_set}};
+        for (const auto& [label, ids] : sets) {
+            const double train = error_of(lum, interpolate<E, C>(s.dense.positions, ids, probes, s.dense.evaluation_points, 0.0), reference);
+            const auto at_validation = interpolate<E, C>(s.dense.positions, ids, probes, s.validation, 0.0);
+            const double validation = error_of(lum, at_validation, dense_validation);
+            const double ground = error_of(lum, at_validation, truth);
+            std::printf("| %.0f%% | %s | %zu | %.2f%% | %.2f%% | %.2f%% |\n", 100 * fraction, label, ids.size(), train, validation, ground);
+            baselines.push_back({{"fraction", fraction}, {"set", label}, {"probes", ids.size()}, {"training", train},
+                                 {"validation", validation}, {"ground_truth", ground}});
+        }
+    }
+    result["baselines"] = baselines;
+
+    if (name == "cornell-box") {  // Fig. 1: probes near the coloured walls at equal count
+        const std::size_t k = lum_count;
+        const auto near_walls = [&](const pp::RemovalRecord& r) {
+            const auto kept = pp::apply_prefix(r, std::min(r.order.size(), n - k), n);
+            std::size_t near = 0;
+            for (const auto i : kept) near += std::fabs(s.dense.positions[i].x) > 1.0f - 0.25f;
+            return double(near) / kept.size();
+        };
+        const double l = near_walls(lum_record), c = near_walls(chroma_record);
+        std::size_t dense_near = 0;
+        for (const auto& p : s.dense.positions) dense_near += std::fabs(p.x) > 0.75f;
+        result["fig1_fraction_near_coloured_walls"] = {{"count", k}, {"luminance", l}, {"chrominance", c},
+                                                        {"dense", double(dense_near) / n}};
+        std::printf("Fig. 1: at %zu probes, kept within 0.25 of the red/green walls: chrominance %.1f%%, luminance %.1f%% (dense %.1f%%)\n",
+                    k, 100 * c, 100 * l, 100.0 * dense_near / n);
+    }
+    if (name == "two-rooms") {  // light leak: unlit room near the doorway
+        std::vector<std::size_t> near_door;
+        for (std::size_t i = 0; i < s.validation.size(); ++i)
+            if (s.validation[i].x > 0.05f && s.validation[i].x < 1.55f && std::fabs(s.validation[i].z) < 1.5f) near_door.push_back(i);
+        const auto kept = pp::apply_prefix(lum_record, n - lum_count, n);
+        const auto ours = interpolate<E, C>(s.dense.positions, kept, probes, s.validation, 0.0);
+        const double dense_leak = error_of(lum, dense_validation, truth, &near_door);
+        const double ours_leak = error_of(lum, ours, truth, &near_door);
+        result["light_leak"] = {{"points", near_door.size()}, {"dense_ground_truth_error", dense_leak},
+                                {"ours_ground_truth_error", ours_leak}, {"ours_probes", kept.size()}};
+        std::printf("Light leak: %zu validation EPs in the unlit room within 1.5 of the doorway: ground-truth error dense %.2f%%, ours (%zu probes, luminance 3%%) %.2f%%\n",
+                    near_door.size(), dense_leak, kept.size(), ours_leak);
+    }
+    result["timings_s"] = stages.timings;
+    all_results[name] = result;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    bool quick = false;
+    std::vector<std::string> scenes;
+    for (int i = 1; i < argc; ++i) {
+        if (std::strcmp(argv[i], "--quick") == 0) quick = true;
+        else scenes.push_back(argv[i]);
+    }
+    if (scenes.empty()) scenes = {"cornell-box", "two-rooms", "sponza"};
+    json results;
+    try {
+        for (const auto& name : scenes) {
+            if (name == "sponza") {
+                const std::string path = probeplace_test::shared_scene("sponza/sponza.obj");
+                if (path.empty()) {
+                    std::printf("\n## sponza: skipped (../shared/scenes/sponza is absent)\n");
+                    continue;
+                }
+                pp::Scene sponza;
+                pp::load_mesh(path, sponza);
+                sponza.name = "sponza";
+                sponza.sun_lights.push_back({glm::normalize(glm::vec3(-0.3f, -1.0f, -0.15f)), 8.0f * glm::vec3(1.0f, 0.93f, 0.82f), 0.27f});
+                sponza.sky.type = pp::Sky::Type::constant;
+                sponza.sky.zenith = {0.35f, 0.45f, 0.65f};
+                pp::Box b = sponza.bounds();
+                sponza.probe_volumes = {{b.min + glm::vec3(4.0f), b.max - glm::vec3(4.0f)}};
+                sponza.bake.bounces = 3;
+                scene_report(name, &sponza, quick, results);
+            } else {
+                scene_report(name, nullptr, quick, results);
+            }
+        }
+    } catch (const pp::Error& e) {
+        std::fprintf(stderr, "probeplace_quality: error: %s\n", e.what());
+        return 2;
+    }
+    pp::write_file_atomically("quality.json", results.dump(2) + "\n");
+    std::printf("\nwrote quality.json\n");
+    return 0;
+}
