@@ -4,6 +4,7 @@
 #include <cstring>
 #include <random>
 
+#include "probeplace/io/positions.hpp"
 #include "probeplace/io/probe_set.hpp"
 
 using namespace probeplace;
@@ -107,4 +108,26 @@ TEST(ProbeSetJson, AtomicWriteLeavesOldFilesIntact) {
     EXPECT_EQ(read_file(path), "old");
     write_file_atomically(path, "new");
     EXPECT_EQ(read_file(path), "new");
+}
+
+TEST(Positions, ReadsTextAndJsonAndNamesBadLines) {
+    const auto text = parse_positions("# probes\n0 1 2\n\n  3.5 -4 5e-1  # comment\r\n", "p.txt");
+    ASSERT_EQ(text.size(), 2u);
+    EXPECT_EQ(text[1], glm::vec3(3.5f, -4.0f, 0.5f));
+    const auto json_points = parse_positions(R"({"format": "probeplace/points@1", "points": [[1, 2, 3]]})", "p.json");
+    ASSERT_EQ(json_points.size(), 1u);
+    EXPECT_EQ(json_points[0], glm::vec3(1, 2, 3));
+    EXPECT_EQ(parse_positions(R"({"positions": [[0,0,0],[1,1,1]]})", "s.json").size(), 2u);
+    const auto message = [](const std::string& text) {
+        try {
+            parse_positions(text, "bad.txt");
+        } catch (const InputError& e) {
+            return std::string(e.what());
+        }
+        return std::string("no error");
+    };
+    EXPECT_NE(message("0 0 0\n1 2\n").find("bad.txt:2: expected \"x y z\""), std::string::npos);
+    EXPECT_NE(message("0 0 x\n").find("bad.txt:1"), std::string::npos);
+    EXPECT_NE(message(R"({"points": [[1, 2]]})").find("/points/0"), std::string::npos);
+    EXPECT_NE(message(R"({"other": 1})").find("expected \"positions\""), std::string::npos);
 }

@@ -222,3 +222,24 @@ TEST(Run, InterruptMidBakeLeavesNoFiles) {
     EXPECT_EQ(WEXITSTATUS(status), 130);
     EXPECT_TRUE(files_in(out).empty());
 }
+
+// User-supplied positions ("x y z" lines) are culled like any placement and then baked.
+TEST(Run, UserPositionsAreUsed) {
+    std::ostringstream text;
+    text << "# a 5x5x5 lattice inside the Cornell box\n";
+    for (int i = 0; i < 5; ++i)
+        for (int j = 0; j < 5; ++j)
+            for (int k = 0; k < 5; ++k) text << -0.8 + 0.4 * i << ' ' << 0.15 + 0.4 * j << ' ' << -0.8 + 0.4 * k << '\n';
+    std::ofstream(root() + "/positions.txt") << text.str();
+    const std::string out = root() + "/user";
+    const Result r = run("--builtin cornell-box --placement user --positions " + root() +
+                         "/positions.txt --samples 256 --eps 300 --validation-eps 100 --out " + out);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const json report = json::parse(read_file(out + "/report.json"));
+    EXPECT_EQ(report["placement"]["placed"].get<std::size_t>(), 125u);
+    EXPECT_LE(report["input_probes"].get<std::size_t>(), 125u);
+    EXPECT_EQ(report["settings"]["placement"], "user");
+    const Result missing = run("--builtin cornell-box --placement user --out " + root() + "/user_missing");
+    EXPECT_EQ(missing.code, 2);
+    EXPECT_NE(missing.err.find("--positions"), std::string::npos);
+}

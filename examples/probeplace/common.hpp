@@ -139,7 +139,8 @@ private:
 /// Options of `probeplace run` (run.cpp): scene -> dense placement -> bake -> EPs -> simplify -> export.
 struct RunOptions {
     std::string scene_file, builtin, out;
-    std::string placement = "grid";     // grid | jittered | poisson
+    std::string placement = "grid";     // grid | jittered | poisson | user
+    std::string positions_file;         // user placement: probe set / points JSON or "x y z" lines
     double spacing = 0.0;               // 0: about 1000 probes in the probe volumes
     double surface_distance = 0.0;      // 0: a quarter of the spacing
     bool offset_probes = false;         // move probes that are too close instead of dropping them

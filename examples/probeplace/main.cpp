@@ -382,7 +382,8 @@ int main(int argc, char** argv) {
     run_cmd->add_option("scene", r.scene_file, "scene description (probeplace/scene@1 JSON)");
     run_cmd->add_option("--builtin", r.builtin, "a built-in scene: cornell-box, two-rooms, courtyard");
     run_cmd->add_option("--out", r.out, "output folder")->required();
-    run_cmd->add_option("--placement", r.placement, "dense placement: grid, jittered or poisson")->capture_default_str();
+    run_cmd->add_option("--placement", r.placement, "dense placement: grid, jittered, poisson or user")->capture_default_str();
+    run_cmd->add_option("--positions", r.positions_file, "user placement: positions file (JSON or x y z lines)");
     run_cmd->add_option("--spacing", r.spacing, "probe spacing (Poisson: minimum distance); default: ~1000 probes");
     run_cmd->add_option("--surface-distance", r.surface_distance, "minimum probe distance to surfaces; default spacing/4");
     run_cmd->add_flag("--offset-probes", r.offset_probes, "move probes that are too close to surfaces instead of dropping them");

@@ -5,6 +5,7 @@
 #include "common.hpp"
 
 #include <probeplace/bake.hpp>
+#include <probeplace/io/positions.hpp>
 #include <probeplace/scene.hpp>
 #include <probeplace/vdb/placement.hpp>
 
@@ -111,7 +112,7 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
                                       {"--ep-source", &o.ep_source}, {"--reference", &o.reference},
                                       {"--bake-quality", &o.quality}, {"--encoding", &o.encoding}}) {
         static const std::map<std::string, std::vector<std::string>> allowed = {
-            {"--placement", {"grid", "jittered", "poisson"}}, {"--ep-source", {"free", "walkable"}},
+            {"--placement", {"grid", "jittered", "poisson", "user"}}, {"--ep-source", {"free", "walkable"}},
             {"--reference", {"dense", "ground-truth"}}, {"--bake-quality", {"draft", "default", "high"}},
             {"--encoding", {"sh2", "sh3", "ambient_cube"}}};
         const auto& options = allowed.at(name);
@@ -154,9 +155,11 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     stages.begin("placement");
     s.spacing = o.spacing > 0 ? o.spacing : std::cbrt(box_volume(s.volumes) / 1000.0);
     s.surface_distance = o.surface_distance > 0 ? o.surface_distance : 0.25 * s.spacing;
+    if (o.placement == "user" && o.positions_file.empty()) throw pp::InputError("--placement user needs --positions FILE");
     std::vector<glm::vec3> dense = o.placement == "grid"       ? pp::place_grid(s.volumes, s.spacing)
                                    : o.placement == "jittered" ? pp::place_jittered_grid(s.volumes, s.spacing, 1.0, o.seed)
-                                                               : pp::place_poisson_disk(s.volumes, s.spacing, o.seed);
+                                   : o.placement == "poisson"  ? pp::place_poisson_disk(s.volumes, s.spacing, o.seed)
+                                                               : pp::read_positions(o.positions_file);
     const double voxel = std::min(s.spacing, 4.0 * s.surface_distance) / 4.0;
     const pp::DistanceField field = pp::scene_distance_field(s.scene, voxel, s.surface_distance + 4.0 * voxel * std::sqrt(3.0));
     pp::CullReport culled;
