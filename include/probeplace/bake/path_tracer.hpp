@@ -58,13 +58,19 @@ public:
         diagonal_ = scene.triangles.empty() ? 1.0 : double(glm::length(b.extent()));
         const std::size_t n = scene.triangles.size();
         normals_.resize(n);
+        albedo_.resize(n);
+        emission_.resize(n);
         emitter_area_pdf_.assign(n, 0.0);
+        for (const auto& sun : scene.sun_lights)
+            sun_cos_max_.push_back(std::cos(glm::radians(double(sun.angular_radius_degrees))));
         double total = 0.0;
         for (std::size_t i = 0; i < n; ++i) {
             const glm::dvec3 cross(scene.normal(i));
             const double twice_area = glm::length(cross);
             normals_[i] = twice_area > 0.0 ? cross / twice_area : glm::dvec3(0.0);
-            const glm::dvec3 le(scene.materials[scene.triangle_material[i]].emission);
+            albedo_[i] = glm::dvec3(scene.materials[scene.triangle_material[i]].albedo);
+            emission_[i] = glm::dvec3(scene.materials[scene.triangle_material[i]].emission);
+            const glm::dvec3 le = emission_[i];
             const double power = 0.5 * twice_area * luminance(le);
             if (power > 0.0) {
                 emitters_.push_back(static_cast<std::uint32_t>(i));
@@ -145,8 +151,9 @@ public:
     /// [0, 1) (the baker passes low-discrepancy ones): emitter choice, point on it, sun disc.
     template <class Sink>
     void sample_probe_lights(const glm::dvec3& x, const double* u, TraceContext& context, Sink&& sink) const {
-        for (const auto& sun : scene_->sun_lights) {
-            const glm::dvec3 w = sample_sun(sun, {u[3], u[4]});
+        for (std::size_t k = 0; k < scene_->sun_lights.size(); ++k) {
+            const SunLight& sun = scene_->sun_lights[k];
+            const glm::dvec3 w = sample_sun(k, {u[3], u[4]});
             if (unoccluded(x, w, kInfinity, context)) sink(w, glm::dvec3(sun.irradiance));
         }
         if (emitters_.empty()) return;
@@ -175,13 +182,12 @@ public:
             const glm::dvec3& ng = normals_[h.triangle];
             const double cos_in = glm::dot(d, ng);
             if (vertex == 1 && first) *first = {true, cos_in > 0.0, h.t};
-            const Material& m = scene_->materials[scene_->triangle_material[h.triangle]];
             if (counts && cos_in < 0.0 && emitter_area_pdf_[h.triangle] > 0.0) {
                 const double light_pdf = emitter_area_pdf_[h.triangle] * h.t * h.t / -cos_in;
-                radiance += beta * glm::dvec3(m.emission) * power_heuristic(previous_pdf, light_pdf);
+                radiance += beta * emission_[h.triangle] * power_heuristic(previous_pdf, light_pdf);
             }
             if (vertex > settings.bounces) break;
-            const glm::dvec3 albedo(m.albedo);
+            const glm::dvec3& albedo = albedo_[h.triangle];
             if (albedo.x <= 0.0 && albedo.y <= 0.0 && albedo.z <= 0.0) break;
             const glm::dvec3 n = cos_in < 0.0 ? ng : -ng;  // two-sided Lambertian
             const glm::dvec3 p = o + d * h.t + n * epsilon_;
@@ -245,9 +251,9 @@ private:
         if (unoccluded(x, to / d, d * (1.0 - 1e-6), context)) sink(to / d, intensity / d2);
     }
 
-    glm::dvec3 sample_sun(const SunLight& sun, const glm::dvec2& u) const {
-        const glm::dvec3 towards = -glm::normalize(glm::dvec3(sun.direction));
-        const double cos_max = std::cos(glm::radians(double(sun.angular_radius_degrees)));
+    glm::dvec3 sample_sun(std::size_t k, const glm::dvec2& u) const {
+        const glm::dvec3 towards = -glm::normalize(glm::dvec3(scene_->sun_lights[k].direction));
+        const double cos_max = sun_cos_max_[k];
         return cos_max >= 1.0 ? towards : uniform_cone(towards, cos_max, u);
     }
 
@@ -269,7 +275,7 @@ private:
         const double cos_light = -glm::dot(s.direction, normals_[i]);
         if (cos_light <= 0.0) return s;  // emitters light their front side only
         s.pdf = emitter_area_pdf_[i] * d2 / cos_light;
-        s.radiance = glm::dvec3(scene_->materials[scene_->triangle_material[i]].emission);
+        s.radiance = emission_[i];
         return s;
     }
 
@@ -278,8 +284,9 @@ private:
     glm::dvec3 direct_at_surface(const glm::dvec3& p, const glm::dvec3& n, RandomStream& rng, TraceContext& context) const {
         glm::dvec3 sum(0.0);
         delta_lights(p, context, [&](const glm::dvec3& w, const glm::dvec3& e) { sum += e * std::max(0.0, glm::dot(n, w)); });
-        for (const auto& sun : scene_->sun_lights) {
-            const glm::dvec3 w = sample_sun(sun, {rng.uniform(), rng.uniform()});
+        for (std::size_t k = 0; k < scene_->sun_lights.size(); ++k) {
+            const SunLight& sun = scene_->sun_lights[k];
+            const glm::dvec3 w = sample_sun(k, {rng.uniform(), rng.uniform()});
             const double c = glm::dot(n, w);
             if (c > 0.0 && unoccluded(p, w, kInfinity, context)) sum += glm::dvec3(sun.irradiance) * c;
         }
@@ -304,7 +311,8 @@ private:
     const EmbreeScene* embree_;
     double epsilon_ = 1e-4;
     double diagonal_ = 1.0;
-    std::vector<glm::dvec3> normals_;
+    std::vector<glm::dvec3> normals_, albedo_, emission_;  // per triangle (one cache line apart, not two lookups)
+    std::vector<double> sun_cos_max_;
     std::vector<double> emitter_area_pdf_;  ///< per triangle: selection probability / area
     std::vector<std::uint32_t> emitters_;
     std::vector<double> emitter_cdf_;
