@@ -348,3 +348,15 @@ TEST(Bake, EmbreeErrorsBecomeExceptions) {
     }
     EXPECT_NO_THROW(device.check("after the error was reported"));
 }
+
+// The warps' sincos against libm over [0, 2 pi]: the Taylor remainder bound is 1.8e-9.
+TEST(Sampling, FastSincosMatchesLibm) {
+    double worst = 0.0;
+    for (int i = 0; i <= 100000; ++i) {
+        const double x = 2.0 * kPi * i / 100000.0;
+        double s, c;
+        fast_sincos(x, s, c);
+        worst = std::max({worst, std::fabs(s - std::sin(x)), std::fabs(c - std::cos(x))});
+    }
+    EXPECT_LT(worst, 2e-9);
+}
