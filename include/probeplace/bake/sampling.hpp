@@ -103,7 +103,8 @@ inline glm::dvec3 cosine_hemisphere(const glm::dvec3& n, const glm::dvec2& u) {
     fast_sincos(2.0 * kPi * u.y, sin_phi, cos_phi);
     glm::dvec3 t, b;
     orthonormal_basis(n, t, b);
-    return glm::normalize(t * (r * cos_phi) + b * (r * sin_phi) + n * std::sqrt(std::max(0.0, 1.0 - u.x)));
+    // Unit by construction (t, b, n orthonormal; r^2 + (1 - u.x) = 1): no normalisation needed.
+    return t * (r * cos_phi) + b * (r * sin_phi) + n * std::sqrt(std::max(0.0, 1.0 - u.x));
 }
 
 /// Uniform direction in the cone of half-angle acos(cos_max) about unit axis.
@@ -114,7 +115,7 @@ inline glm::dvec3 uniform_cone(const glm::dvec3& axis, double cos_max, const glm
     fast_sincos(2.0 * kPi * u.y, sin_phi, cos_phi);
     glm::dvec3 t, b;
     orthonormal_basis(axis, t, b);
-    return glm::normalize(t * (s * cos_phi) + b * (s * sin_phi) + axis * c);
+    return t * (s * cos_phi) + b * (s * sin_phi) + axis * c;  // unit by construction
 }
 
 /// Barycentric weights (w1, w2) of a uniform point on a triangle (w0 = 1 - w1 - w2).
