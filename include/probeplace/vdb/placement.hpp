@@ -22,6 +22,7 @@
 #include "probeplace/core/error.hpp"
 #include "probeplace/core/placement.hpp"
 #include "probeplace/scene/scene.hpp"
+#include "probeplace/vdb/probe_field.hpp"
 
 namespace probeplace {
 
@@ -194,16 +195,7 @@ inline std::vector<PlacementBox> volumes_in_scene(const std::vector<Box>& volume
 /// The first BoolGrid or MaskGrid in a .vdb file, as a MaskGrid. FileError naming the file when it
 /// cannot be read or holds no such grid.
 inline openvdb::MaskGrid::Ptr read_mask_grid(const std::string& path) {
-    openvdb::initialize();
-    openvdb::GridPtrVecPtr grids;
-    try {
-        openvdb::io::File file(path);
-        file.open();
-        grids = file.getGrids();
-        file.close();
-    } catch (const openvdb::Exception& e) {
-        throw FileError(path + ": cannot read as .vdb: " + e.what());
-    }
+    const openvdb::GridPtrVecPtr grids = vdb_detail::read_grids(path);
     std::string found;
     for (const auto& g : *grids) {
         if (auto mask = openvdb::gridPtrCast<openvdb::MaskGrid>(g)) return mask;

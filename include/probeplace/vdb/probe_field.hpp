@@ -120,6 +120,20 @@ struct Reader {
     }
 };
 
+/// Every grid of a .vdb file; FileError naming the file when OpenVDB cannot read it.
+inline openvdb::GridPtrVecPtr read_grids(const std::string& path) {
+    openvdb::initialize();
+    try {
+        openvdb::io::File file(path);
+        file.open();
+        openvdb::GridPtrVecPtr grids = file.getGrids();
+        file.close();
+        return grids;
+    } catch (const openvdb::Exception& e) {
+        throw FileError(path + ": cannot read as OpenVDB: " + e.what());
+    }
+}
+
 inline std::string string_meta(const openvdb::GridBase& grid, const std::string& key) {
     const auto meta = grid.getMetadata<openvdb::StringMetadata>(key);
     return meta ? meta->value() : std::string();
@@ -173,16 +187,7 @@ inline void write_probe_set_vdb(const std::string& path, const ProbeSet& s) {
 /// Reads a `.vdb` probe set. Missing grids, attributes of the wrong type or stride, and
 /// indices that are not a permutation give an InputError naming the file, grid and attribute.
 inline ProbeSet read_probe_set_vdb(const std::string& path) {
-    openvdb::initialize();
-    openvdb::GridPtrVecPtr grids;
-    try {
-        openvdb::io::File file(path);
-        file.open();
-        grids = file.getGrids();
-        file.close();
-    } catch (const openvdb::Exception& e) {
-        throw FileError(path + ": cannot read as OpenVDB: " + e.what());
-    }
+    const openvdb::GridPtrVecPtr grids = vdb_detail::read_grids(path);
     auto find = [&](const std::string& name) -> openvdb::points::PointDataGrid::ConstPtr {
         for (const auto& g : *grids)
             if (g->getName() == name) {
