@@ -124,3 +124,41 @@ TEST(Predicates, PerturbedInsphereIsNeverZeroAndConsistent) {
     // (1,1,1) is lexicographically largest of the five: perturbed outward.
     EXPECT_EQ(insphere_perturbed(t[0], t[1], t[2], t[3], p[7]), -1);
 }
+
+#if defined(PROBEPLACE_HAS_INT128)
+TEST(Predicates, IntegerStageAgreesWithExpansionsAtFullLatticeRange) {
+    // Differences up to 2^41 lattice units (the largest a DelaunayTriangulation produces), in
+    // generic, exactly cospherical/coplanar (scaled small-integer configurations) and
+    // one-unit-off-degenerate positions, where the filter fails. Oracle: the same determinants
+    // in fixed-size expansions (stage 2b), an independent arithmetic.
+    std::mt19937_64 rng(21);
+    const double unit = std::ldexp(1.0, -40);  // the default lattice for coordinates below 1
+    int exact_stage = 0;
+    for (int i = 0; i < 30000; ++i) {
+        long q[5][3];
+        const int kind = i % 3;
+        const long scale = kind == 0 ? 1 : (1L << (20 + rng() % 18));
+        const long range = kind == 0 ? (1L << 39) : 1;
+        std::uniform_int_distribution<long> u(-range, range);
+        for (auto& pt : q)
+            for (auto& x : pt) x = u(rng) * scale;
+        if (kind == 2) q[4][rng() % 3] += (rng() & 1) ? 1 : -1;  // one unit off the sphere
+        double d[5][3];
+        for (int a = 0; a < 5; ++a)
+            for (int k = 0; k < 3; ++k) d[a][k] = static_cast<double>(q[a][k]) * unit;
+        // Oracle in expansions.
+        detail::Fixed<1> f[4][3], o[3][3];
+        for (int a = 0; a < 4; ++a)
+            for (int k = 0; k < 3; ++k) f[a][k] = detail::fixed(d[a][k] - d[4][k]);
+        for (int a = 0; a < 3; ++a)
+            for (int k = 0; k < 3; ++k) o[a][k] = detail::fixed(d[a + 1][k] - d[0][k]);
+        const int orient = detail::det3(o[0], o[1], o[2]).sign();
+        ASSERT_EQ(orient3d(d[0], d[1], d[2], d[3]), orient) << "case " << i;
+        ASSERT_EQ(insphere_exact(d[0], d[1], d[2], d[3], d[4]), -detail::det4_lifted(f[0], f[1], f[2], f[3]).sign())
+            << "case " << i;
+        int s = 0;
+        exact_stage += insphere_filter(d[0], d[1], d[2], d[3], d[4], s) ? 0 : 1;
+    }
+    EXPECT_GT(exact_stage, 5000);  // the degenerate kinds really reach the exact stage
+}
+#endif

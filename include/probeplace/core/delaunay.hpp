@@ -421,6 +421,10 @@ public:
         std::vector<std::uint32_t> face_values, face_stamps;
         std::uint32_t stamp = 0;  // face_stamps[h] != stamp marks an empty slot (no clearing)
         std::vector<std::uint32_t> boundary;  // per scratch tet face: external neighbour + 1, or 0
+        // Stamped marks over the main mesh's tetrahedra and vertices (star and link gathering
+        // in time linear in the star's size).
+        std::vector<std::uint32_t> tet_mark, vertex_mark;
+        std::uint32_t mark = 0;
     };
 
     DelaunayTriangulation() = default;
@@ -566,8 +570,7 @@ public:
         out.vertex = kNone;
         if (v >= live_.size() || !live_[v] || extreme_[v]) return false;
         out.generation = generation_;
-        star(v, out.star);
-        link_of_star(v, out.star, out.link, &out.on_hull);
+        gather_star_and_link(v, ws, out);
         detail::TetMesh& m = ws.mesh;
         m.clear(xyz_.data());
         std::uint32_t chosen[4];
@@ -786,6 +789,46 @@ private:
             for (int k = 0; k < 4; ++k)
                 if (mesh_.tets[t].v[k] != kInfinite) vertex_tet_[mesh_.tets[t].v[k]] = t;
         }
+    }
+
+    /// star() and link_of_star() with the workspace's stamped marks instead of searches (same
+    /// star order: the same breadth-first traversal).
+    void gather_star_and_link(std::uint32_t v, Workspace& ws, Removal& out) const {
+        if (ws.tet_mark.size() < mesh_.tets.size()) ws.tet_mark.resize(mesh_.tets.size(), 0);
+        if (ws.vertex_mark.size() < live_.size()) ws.vertex_mark.resize(live_.size(), 0);
+        if (++ws.mark == 0) {
+            std::fill(ws.tet_mark.begin(), ws.tet_mark.end(), 0u);
+            std::fill(ws.vertex_mark.begin(), ws.vertex_mark.end(), 0u);
+            ws.mark = 1;
+        }
+        const std::uint32_t mark = ws.mark;
+        out.star.clear();
+        out.link.clear();
+        out.on_hull = false;
+        const std::uint32_t first = vertex_tet_[v];
+        if (first == kNone) return;
+        out.star.push_back(first);
+        ws.tet_mark[first] = mark;
+        ws.vertex_mark[v] = mark;
+        for (std::size_t head = 0; head < out.star.size(); ++head) {
+            const Tet& t = mesh_.tets[out.star[head]];
+            for (int i = 0; i < 4; ++i) {
+                const std::uint32_t w = t.v[i];
+                if (w == v) continue;  // faces containing v lead to other star tets
+                const std::uint32_t nb = t.n[i] >> 2;
+                if (ws.tet_mark[nb] != mark) {
+                    ws.tet_mark[nb] = mark;
+                    out.star.push_back(nb);
+                }
+                if (w == kInfinite) {
+                    out.on_hull = true;
+                } else if (ws.vertex_mark[w] != mark) {
+                    ws.vertex_mark[w] = mark;
+                    out.link.push_back(w);
+                }
+            }
+        }
+        std::sort(out.link.begin(), out.link.end());
     }
 
     void link_of_star(std::uint32_t v, const std::vector<std::uint32_t>& s,

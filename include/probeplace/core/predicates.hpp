@@ -13,13 +13,16 @@
 ///   0 on it, -1 outside.
 /// Stages: (1) a filter on the double determinant with Shewchuk's static-relative error bounds;
 /// (2) when every coordinate difference is exact in double (always the case for points snapped
-/// to a common lattice, which DelaunayTriangulation does), the determinant of those differences
-/// in fixed-size stack expansions; (3) otherwise the full expansion from the input coordinates.
+/// to a common lattice, which DelaunayTriangulation does), the determinant of those differences:
+/// (2a) in 128/256-bit integers when they are integers of a common power-of-two unit below 2^41
+/// units (lattice points; needs __int128, GCC and Clang), else (2b) in fixed-size stack
+/// expansions; (3) otherwise the full expansion from the input coordinates.
 #pragma once
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 namespace probeplace {
@@ -189,6 +192,96 @@ auto det4_lifted(const T* a, const T* b, const T* c, const T* d) {
            (lift(d) * det3(a, b, c) - lift(c) * det3(a, b, d));
 }
 
+#if defined(__SIZEOF_INT128__)
+// ------------------------------------------------------------------ integer exact stage
+// When every coordinate difference of a predicate is an integer multiple of a common power of
+// two u with |difference| < 2^41 u (always the case for points snapped to one lattice, see
+// delaunay.hpp), the determinants are evaluated exactly in 128- and 256-bit integers: about ten
+// times faster than the expansions, and grids hit the exact stage on most tests.
+#define PROBEPLACE_HAS_INT128 1
+__extension__ typedef __int128 Int128;
+__extension__ typedef unsigned __int128 UInt128;
+
+/// Converts n differences to integers in a common unit 2^(E - 41), where 2^E bounds their
+/// magnitude. False when one of them is not an integer in that unit (then the expansions run).
+inline bool to_common_integers(const double* d, int n, std::int64_t* out) {
+    double largest = 0.0;
+    for (int i = 0; i < n; ++i) largest = std::max(largest, std::fabs(d[i]));
+    if (largest == 0.0) {
+        for (int i = 0; i < n; ++i) out[i] = 0;
+        return true;
+    }
+    int e = 0;
+    std::frexp(largest, &e);  // largest < 2^e
+    const double scale = std::ldexp(1.0, 41 - e);
+    for (int i = 0; i < n; ++i) {
+        const double x = d[i] * scale;  // exact: scaling by a power of two
+        const std::int64_t k = static_cast<std::int64_t>(x);
+        if (static_cast<double>(k) != x) return false;
+        out[i] = k;
+    }
+    return true;
+}
+
+/// det[u; v; w] of integers below 2^41 in magnitude: below 2^126, exact in 128 bits.
+inline Int128 det3_integer(const std::int64_t* u, const std::int64_t* v, const std::int64_t* w) {
+    const Int128 m0 = Int128(v[1]) * w[2] - Int128(v[2]) * w[1];
+    const Int128 m1 = Int128(v[0]) * w[2] - Int128(v[2]) * w[0];
+    const Int128 m2 = Int128(v[0]) * w[1] - Int128(v[1]) * w[0];
+    return u[0] * m0 - u[1] * m1 + u[2] * m2;
+}
+
+inline int sign_of(Int128 x) { return x > 0 ? 1 : (x < 0 ? -1 : 0); }
+
+/// A signed 256-bit integer in two's complement, little-endian 64-bit limbs; just enough for
+/// the sign of a sum of products of 128-bit integers.
+struct Int256 {
+    std::uint64_t limb[4] = {0, 0, 0, 0};
+    static Int256 product(Int128 a, Int128 b) {
+        const bool negative = (a < 0) != (b < 0);
+        const UInt128 x = a < 0 ? UInt128(0) - UInt128(a) : UInt128(a);
+        const UInt128 y = b < 0 ? UInt128(0) - UInt128(b) : UInt128(b);
+        const std::uint64_t x0 = std::uint64_t(x), x1 = std::uint64_t(x >> 64);
+        const std::uint64_t y0 = std::uint64_t(y), y1 = std::uint64_t(y >> 64);
+        const UInt128 p00 = UInt128(x0) * y0, p01 = UInt128(x0) * y1, p10 = UInt128(x1) * y0,
+                      p11 = UInt128(x1) * y1;
+        const UInt128 middle = (p00 >> 64) + std::uint64_t(p01) + std::uint64_t(p10);
+        Int256 r;
+        r.limb[0] = std::uint64_t(p00);
+        r.limb[1] = std::uint64_t(middle);
+        const UInt128 upper = p11 + (p01 >> 64) + (p10 >> 64) + (middle >> 64);
+        r.limb[2] = std::uint64_t(upper);
+        r.limb[3] = std::uint64_t(upper >> 64);
+        return negative ? r.negated() : r;
+    }
+    Int256 negated() const {
+        Int256 r;
+        std::uint64_t carry = 1;
+        for (int i = 0; i < 4; ++i) {
+            const UInt128 t = UInt128(~limb[i]) + carry;
+            r.limb[i] = std::uint64_t(t);
+            carry = std::uint64_t(t >> 64);
+        }
+        return r;
+    }
+    Int256 operator+(const Int256& o) const {
+        Int256 r;
+        std::uint64_t carry = 0;
+        for (int i = 0; i < 4; ++i) {
+            const UInt128 t = UInt128(limb[i]) + o.limb[i] + carry;
+            r.limb[i] = std::uint64_t(t);
+            carry = std::uint64_t(t >> 64);
+        }
+        return r;
+    }
+    Int256 operator-(const Int256& o) const { return *this + o.negated(); }
+    int sign() const {
+        if (limb[3] >> 63) return -1;
+        return (limb[0] | limb[1] | limb[2] | limb[3]) != 0 ? 1 : 0;
+    }
+};
+#endif
+
 constexpr double kEpsilon = 1.1102230246251565e-16;  // 2^-53
 constexpr double kOrientBound = (7.0 + 56.0 * kEpsilon) * kEpsilon;
 constexpr double kInsphereBound = (16.0 + 224.0 * kEpsilon) * kEpsilon;
@@ -219,6 +312,11 @@ inline int orient3d(const double* a, const double* b, const double* c, const dou
         exact = t1 == 0.0 && t2 == 0.0 && t3 == 0.0;
     }
     if (exact) {
+#if defined(PROBEPLACE_HAS_INT128)
+        const double d9[9] = {u[0], u[1], u[2], v[0], v[1], v[2], w[0], w[1], w[2]};
+        std::int64_t k[9];
+        if (to_common_integers(d9, 9, k)) return sign_of(det3_integer(k, k + 3, k + 6));
+#endif
         Fixed<1> fu[3], fv[3], fw[3];
         for (int k = 0; k < 3; ++k) { fu[k] = fixed(u[k]); fv[k] = fixed(v[k]); fw[k] = fixed(w[k]); }
         return det3(fu, fv, fw).sign();
@@ -276,6 +374,20 @@ inline int insphere_exact(const double* a, const double* b, const double* c, con
             exact = exact && t == 0.0;
         }
     if (exact) {
+#if defined(PROBEPLACE_HAS_INT128)
+        std::int64_t k[4][3];
+        if (to_common_integers(&p[0][0], 12, &k[0][0])) {
+            Int128 lift[4];
+            for (int i = 0; i < 4; ++i)
+                lift[i] = Int128(k[i][0]) * k[i][0] + Int128(k[i][1]) * k[i][1] + Int128(k[i][2]) * k[i][2];
+            // det4_lifted, term by term (below 2^211 in magnitude).
+            const Int256 det = (Int256::product(lift[1], det3_integer(k[0], k[2], k[3])) -
+                                Int256::product(lift[0], det3_integer(k[1], k[2], k[3]))) +
+                               (Int256::product(lift[3], det3_integer(k[0], k[1], k[2])) -
+                                Int256::product(lift[2], det3_integer(k[0], k[1], k[3])));
+            return -det.sign();
+        }
+#endif
         Fixed<1> f[4][3];
         for (int i = 0; i < 4; ++i)
             for (int k = 0; k < 3; ++k) f[i][k] = fixed(p[i][k]);
