@@ -182,22 +182,22 @@ public:
             return record;
         }
         ThreadPool pool(settings.threads);
-        scratch_.resize(pool.size());
+        workers_.resize(pool.size());
         stamp_.assign(n, 0);
         dirty_.assign(n, 0);
         cost_.assign(n, std::numeric_limits<double>::infinity());
+        epoch_ = 1;  // slots computed in an older epoch hold trials of a previous state
 
         // Initial costs, in parallel; each depends on its probe alone.
         std::vector<std::uint32_t> candidates;
         for (std::uint32_t p = 0; p < n; ++p)
             if (c_.is_live(p) && !pinned_[p]) candidates.push_back(p);
-        compute_costs(pool, candidates);
+        compute_batch(pool, candidates);
         record.cost_evaluations += candidates.size();
         Heap heap;
         for (const std::uint32_t p : candidates)
             if (std::isfinite(cost_[p])) heap.push({cost_[p], p, stamp_[p]});
 
-        Scratch& main = scratch_[0];
         while (live_ > target) {
             if (heap.empty()) { record.stop = StopReason::no_candidates; return record; }
             const Entry top = heap.top();
@@ -205,37 +205,52 @@ public:
             if (top.stamp != stamp_[top.probe] || !c_.is_live(top.probe)) continue;
             if (dirty_[top.probe]) {
                 dirty_[top.probe] = 0;
-                cost_[top.probe] = cost_of(top.probe, main);
+                cost_[top.probe] = cost_of(top.probe, workers_[0].workspace, own(top.probe, main_slot_));
                 ++record.cost_evaluations;
                 ++stamp_[top.probe];
                 if (std::isfinite(cost_[top.probe])) heap.push({cost_[top.probe], top.probe, stamp_[top.probe]});
                 continue;
             }
-            // Recompute the trial of the winner (deterministic, so it is the one that was
-            // costed) and keep its per-EP errors for the commit.
-            const double cost = cost_of(top.probe, main);
+            // The winner's trial: kept from the latest batch when it was that batch's best (the
+            // trial is deterministic, so it is the one that was costed), else recomputed.
+            Slot* slot = current_slot(top.probe);
+            double cost = slot ? slot->cost : 0.0;
+            if (!slot) {
+                slot = &own(top.probe, main_slot_);
+                cost = cost_of(top.probe, workers_[0].workspace, *slot);
+                ++record.cost_evaluations;
+            }
             if (!std::isfinite(cost)) continue;
             const double next = metric_.to_percent(sum_.value() + cost);
             if (use_tolerance && next > settings.tolerance_percent) {
                 record.stop = StopReason::tolerance;
                 return record;
             }
-            c_.commit(main.trial);
-            for (std::size_t i = 0; i < main.trial.affected_count(); ++i)
-                point_error_[main.trial.point(i)] = main.errors[i];
+            c_.commit(slot->trial);
+            ++epoch_;
+            for (std::size_t i = 0; i < slot->trial.affected_count(); ++i)
+                point_error_[slot->trial.point(i)] = slot->errors[i];
             sum_.add(cost);
             --live_;
             ++stamp_[top.probe];
             record.order.push_back(top.probe);
             record.error_after.push_back(error_percent());
             refresh_.clear();
-            for (const std::uint32_t u : main.trial.refresh())
+            for (const std::uint32_t u : slot->trial.refresh())
                 if (c_.is_live(u) && !pinned_[u]) refresh_.push_back(u);
             if (settings.mode == QueueMode::eager) {
-                compute_costs(pool, refresh_);
+                for (const std::uint32_t u : refresh_) ++stamp_[u];  // their old entries are stale
+                // Speculation: the best remaining entry is the next winner unless a refreshed
+                // probe beats it, so with it in the batch the next winner is the batch's best,
+                // whose trial each worker keeps: the next step needs no trial of its own.
+                while (!heap.empty() && (heap.top().stamp != stamp_[heap.top().probe] || !c_.is_live(heap.top().probe)))
+                    heap.pop();
+                const std::size_t refreshed = refresh_.size();
+                if (!heap.empty()) refresh_.push_back(heap.top().probe);
+                compute_batch(pool, refresh_);
                 record.cost_evaluations += refresh_.size();
-                for (const std::uint32_t u : refresh_) {
-                    ++stamp_[u];
+                for (std::size_t i = 0; i < refreshed; ++i) {
+                    const std::uint32_t u = refresh_[i];
                     if (std::isfinite(cost_[u])) heap.push({cost_[u], u, stamp_[u]});
                 }
             } else {
@@ -262,15 +277,35 @@ private:
         }
     };
     using Heap = std::priority_queue<Entry, std::vector<Entry>, Later>;
-    struct Scratch {
-        typename C::Workspace workspace;
+    /// A trial with its per-EP errors and cost, tagged with the probe and the epoch (commit
+    /// count) it was computed in; it can be committed only in that epoch.
+    struct Slot {
         typename C::Trial trial;
         std::vector<double> errors;
+        double cost = 0.0;
+        std::uint32_t probe = 0xFFFFFFFFu;
+        std::uint64_t epoch = 0;
     };
 
-    /// Change of the global error sum if p were removed (+inf when it cannot be).
-    double cost_of(std::uint32_t p, Scratch& s) const {
-        if (!c_.trial_removal(p, s.workspace, s.trial)) return std::numeric_limits<double>::infinity();
+    Slot& own(std::uint32_t p, Slot& s) const {
+        s.probe = p;
+        s.epoch = epoch_;
+        return s;
+    }
+    /// The slot holding p's trial of the current state, or null.
+    Slot* current_slot(std::uint32_t p) {
+        for (Worker& w : workers_)
+            if (w.has_best && w.best.probe == p && w.best.epoch == epoch_) return &w.best;
+        if (main_slot_.probe == p && main_slot_.epoch == epoch_) return &main_slot_;
+        return nullptr;
+    }
+
+    /// Change of the global error sum if p were removed (+inf when it cannot be); the trial and
+    /// the new per-EP errors are left in s.
+    double cost_of(std::uint32_t p, typename C::Workspace& ws, Slot& s) const {
+        own(p, s);
+        s.cost = std::numeric_limits<double>::infinity();
+        if (!c_.trial_removal(p, ws, s.trial)) return s.cost;
         s.errors.resize(s.trial.affected_count());
         detail::CompensatedSum delta;
         Coefficients c;
@@ -280,16 +315,22 @@ private:
             s.errors[i] = metric_.point_error(e, c);
             delta.add(s.errors[i] - point_error_[e]);
         }
-        return delta.value();
+        s.cost = delta.value();
+        return s.cost;
     }
 
-    void compute_costs(ThreadPool& pool, const std::vector<std::uint32_t>& probes) {
-        if (probes.size() < 8 || pool.size() == 1) {
-            for (const std::uint32_t p : probes) cost_[p] = cost_of(p, scratch_[0]);
-            return;
-        }
+    /// Costs of `probes` in parallel; each worker keeps the trial of its best (cost, probe).
+    void compute_batch(ThreadPool& pool, const std::vector<std::uint32_t>& probes) {
+        for (Worker& w : workers_) w.has_best = false;
         pool.run(probes.size(), [&](std::size_t i, unsigned worker) {
-            cost_[probes[i]] = cost_of(probes[i], scratch_[worker]);
+            Worker& w = workers_[worker];
+            const double cost = cost_of(probes[i], w.workspace, w.work);
+            cost_[probes[i]] = cost;
+            if (std::isfinite(cost) &&
+                (!w.has_best || cost < w.best.cost || (cost == w.best.cost && probes[i] < w.best.probe))) {
+                std::swap(w.work, w.best);
+                w.has_best = true;
+            }
         });
     }
 
@@ -299,7 +340,14 @@ private:
     std::vector<std::uint8_t> pinned_, dirty_;
     std::vector<std::uint32_t> stamp_, refresh_;
     std::vector<double> cost_, point_error_;
-    std::vector<Scratch> scratch_;
+    struct Worker {
+        typename C::Workspace workspace;
+        Slot work, best;  // best: the lowest (cost, probe) of the latest batch on this worker
+        bool has_best = false;
+    };
+    std::vector<Worker> workers_;
+    Slot main_slot_;  // serial trials (lazy mode, fallbacks)
+    std::uint64_t epoch_ = 0;
     detail::CompensatedSum sum_;
     std::size_t live_ = 0;
 };
