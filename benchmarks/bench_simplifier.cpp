@@ -72,6 +72,7 @@ void Simplify_Office(benchmark::State& state) {
     ms.weights = MetricWeights::chrominance_preset();
     ms.directions = int(state.range(0));
     SimplifySettings ss;  // tolerance 3%
+    ss.threads = unsigned(state.range(1));
     std::size_t kept = 0;
     double error = 0;
     for (auto _ : state) {
@@ -183,7 +184,8 @@ void smoke_Office(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(Simplify_Office)->Arg(32)->Arg(0)->Unit(benchmark::kMillisecond);
+// Args: directions (0 = averaged), threads.
+BENCHMARK(Simplify_Office)->Args({32, 1})->Args({32, 2})->Args({0, 1})->Args({0, 2})->Unit(benchmark::kMillisecond);
 BENCHMARK(Simplify_LazyVsEager)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(Simplify_QueueVsExhaustive)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(Simplify_Scale)->Args({0, 2})->Args({1, 2})->Args({2, 2})->Unit(benchmark::kSecond)->Iterations(1);
