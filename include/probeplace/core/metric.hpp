@@ -27,6 +27,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -146,22 +148,23 @@ public:
         const float* PROBEPLACE_RESTRICT rcg = row + 2 * samples_;
         const float* PROBEPLACE_RESTRICT inv = row + 3 * samples_;
         const float wy = wy_, wco = wco_, wcg = wcg_;
-        // Eight interleaved partial sums: a fixed summation order (deterministic) that the
-        // compiler can keep in one vector register.
-        constexpr std::size_t kLanes = 8;
-        float lane[kLanes] = {};
         const std::size_t n = samples_;
-        std::size_t d = 0;
-        auto term = [&](std::size_t i) {
-            const float rr = std::max(r[i], 0.0f), gg = std::max(g[i], 0.0f), bb = std::max(b[i], 0.0f);
+        // First every sample's term (a branch-free elementwise loop that vectorises), then eight
+        // interleaved partial sums: a fixed summation order, so results are deterministic.
+        alignas(64) float term[MetricSettings::kMaxDirections];
+        for (std::size_t i = 0; i < n; ++i) {
+            const float rr = clamp_negative(r[i]), gg = clamp_negative(g[i]), bb = clamp_negative(b[i]);
             const float y = 0.25f * rr + 0.5f * gg + 0.25f * bb;
             const float co = 0.5f * rr - 0.5f * bb;
             const float cg = 0.5f * gg - 0.25f * rr - 0.25f * bb;
-            return inv[i] * (wy * std::fabs(y - ry[i]) + wco * std::fabs(co - rco[i]) + wcg * std::fabs(cg - rcg[i]));
-        };
+            term[i] = inv[i] * (wy * std::fabs(y - ry[i]) + wco * std::fabs(co - rco[i]) + wcg * std::fabs(cg - rcg[i]));
+        }
+        constexpr std::size_t kLanes = 8;
+        float lane[kLanes] = {};
+        std::size_t d = 0;
         for (; d + kLanes <= n; d += kLanes)
-            for (std::size_t l = 0; l < kLanes; ++l) lane[l] += term(d + l);
-        for (; d < n; ++d) lane[d % kLanes] += term(d);
+            for (std::size_t l = 0; l < kLanes; ++l) lane[l] += term[d + l];
+        for (; d < n; ++d) lane[d % kLanes] += term[d];
         double sum = 0.0;
         for (std::size_t l = 0; l < kLanes; ++l) sum += lane[l];
         return sum;
@@ -173,6 +176,16 @@ public:
     }
 
 private:
+    /// max(x, 0) on the bits (negative -> +0): compilers vectorise it without fast-math, unlike
+    /// std::max on floats. Same result as std::max(x, 0.0f) up to the sign of zero.
+    static float clamp_negative(float x) {
+        std::int32_t bits;
+        std::memcpy(&bits, &x, sizeof bits);
+        bits &= ~(bits >> 31);
+        std::memcpy(&x, &bits, sizeof bits);
+        return x;
+    }
+
     /// The quantity in every sample direction (or the sphere mean in average mode), unclamped.
     void evaluate_rgb(const Coefficients& c, float* r, float* g, float* b) const {
         if (settings_.directions > 0) {
