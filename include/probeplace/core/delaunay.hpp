@@ -72,6 +72,13 @@ struct Location {
 
 namespace detail {
 
+/// log2 of a power of two.
+inline int log2_of(std::size_t power_of_two) {
+    int bits = 0;
+    while ((std::size_t(1) << bits) < power_of_two) ++bits;
+    return bits;
+}
+
 /// The tetrahedral mesh with incremental Bowyer-Watson insertion; shared by the main
 /// triangulation and by the scratch meshes of trial removal. Vertex ids index `xyz`.
 class TetMesh {
@@ -290,6 +297,7 @@ public:
             edge_values_.assign(capacity, 0);
         }
         const std::size_t mask = capacity - 1;
+        const int shift = 64 - log2_of(capacity);
         for (const std::uint32_t b : boundary_) {
             const std::uint32_t c = b >> 2;
             const int i = static_cast<int>(b & 3u);
@@ -312,7 +320,8 @@ public:
                     if (k != i && k != j) e[m++] = tets[t].v[k];
                 const std::uint64_t key = (static_cast<std::uint64_t>(std::min(e[0], e[1])) << 32) |
                                           std::max(e[0], e[1]);
-                std::size_t h = static_cast<std::size_t>(splitmix64(key)) & mask;
+                // Fibonacci hashing: one multiply, the top bits (the table is tiny and hot).
+                std::size_t h = static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> shift);
                 while (edge_keys_[h] != kEmptyKey && edge_keys_[h] != key) h = (h + 1) & mask;
                 if (edge_keys_[h] == key) {
                     const std::uint32_t other = edge_values_[h];
