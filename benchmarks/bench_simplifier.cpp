@@ -46,8 +46,11 @@ Case<E> grid_case(int nx, int ny, int nz, std::size_t points, bool synthetic_pro
     return c;
 }
 
+/// Builds the connectivity, the dense reference and the simplifier, and runs it. loop_seconds
+/// (optional) receives the time of Simplifier::run alone (initial costs and the removals).
 template <class E, class C>
-RemovalRecord run(const Case<E>& c, const MetricSettings& ms, const SimplifySettings& ss) {
+RemovalRecord run(const Case<E>& c, const MetricSettings& ms, const SimplifySettings& ss,
+                  double* loop_seconds = nullptr) {
     C conn;
     conn.build(c.probes.data(), c.probes.size());
     conn.attach_points(c.points.data(), c.points.size());
@@ -55,7 +58,10 @@ RemovalRecord run(const Case<E>& c, const MetricSettings& ms, const SimplifySett
     Metric<E> metric(ms);
     metric.set_reference(ref.data(), ref.size());
     Simplifier<E, C> s(conn, c.coefficients.data(), metric);
-    return s.run(ss);
+    const auto t0 = std::chrono::steady_clock::now();
+    RemovalRecord record = s.run(ss);
+    if (loop_seconds) *loop_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return record;
 }
 
 std::size_t peak_rss() {
@@ -138,8 +144,10 @@ void Simplify_Scale(benchmark::State& state) {
     ss.tolerance_percent = -1;
     ss.threads = unsigned(state.range(1));
     std::size_t removed = 0;
-    for (auto _ : state) removed = run<SH3, DelaunayConnectivity>(c, ms, ss).order.size();
+    double loop_s = 0.0;
+    for (auto _ : state) removed = run<SH3, DelaunayConnectivity>(c, ms, ss, &loop_s).order.size();
     state.counters["probes"] = double(n);
+    state.counters["simplify_s"] = loop_s;  // the rest of the time: tetrahedralization, EPs, reference
     state.counters["removed"] = double(removed);
     state.counters["peak_rss_MB"] = double(peak_rss()) / 1e6;
 }

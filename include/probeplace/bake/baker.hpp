@@ -107,6 +107,7 @@ PointBake<E> bake_point(const PathTracer& tracer, const glm::dvec3& x, std::uint
         for (auto& v : m) v = glm::dvec3(0.0);
         double mean = 0.0;
         const double weight = 1.0 / per_batch;
+        const double weight_per_sphere = weight / (4.0 * kPi);
         for (int s = 0; s < per_batch; ++s) {
             const std::uint64_t sample = static_cast<std::uint64_t>(b) * per_batch + s;
             RandomStream rng(settings.seed, index, sample);
@@ -130,7 +131,7 @@ PointBake<E> bake_point(const PathTracer& tracer, const glm::dvec3& x, std::uint
             if (!settings.indirect_only)
                 tracer.sample_probe_lights(x, u + 2, context, [&](const glm::dvec3& dir, const glm::dvec3& value) {
                     accumulate<E>(m, dir, value, weight);
-                    mean += PathTracer::luminance(value) * weight / (4.0 * kPi);
+                    mean += PathTracer::luminance(value) * weight_per_sphere;
                 });
         }
         for (int k = 0; k < E::kCount; ++k) total[k] += (m[k] + delta[k]) / double(batches);

@@ -84,6 +84,12 @@ public:
             emitter_area_pdf_[i] = (power / total) / (0.5 * glm::length(glm::dvec3(scene.normal(i))));
         }
         for (double& c : emitter_cdf_) c /= total;
+        for (const std::uint32_t i : emitters_) {
+            const auto& t = scene.triangles[i];
+            const glm::dvec3 a(scene.vertices[t[0]]);
+            emitter_shapes_.push_back({a, glm::dvec3(scene.vertices[t[1]]) - a, glm::dvec3(scene.vertices[t[2]]) - a,
+                                       normals_[i], emission_[i], emitter_area_pdf_[i]});
+        }
     }
 
     const Scene& scene() const { return *scene_; }
@@ -199,7 +205,7 @@ public:
             if (vertex >= settings.russian_roulette_depth) {
                 const double q = std::min(0.95, std::max({beta.x, beta.y, beta.z}));
                 if (rng.uniform() >= q) break;
-                beta /= q;
+                beta *= 1.0 / q;  // one division, not three
             }
         }
         return radiance;
@@ -248,7 +254,8 @@ private:
         const double d2 = glm::dot(to, to);
         if (d2 <= 0.0) return;
         const double d = std::sqrt(d2);
-        if (unoccluded(x, to / d, d * (1.0 - 1e-6), context)) sink(to / d, intensity / d2);
+        const glm::dvec3 w = to * (1.0 / d);
+        if (unoccluded(x, w, d * (1.0 - 1e-6), context)) sink(w, intensity / d2);
     }
 
     glm::dvec3 sample_sun(std::size_t k, const glm::dvec2& u) const {
@@ -259,23 +266,27 @@ private:
 
     LightSample sample_emitter(const glm::dvec3& x, double u, const glm::dvec2& uv) const {
         LightSample s;
-        const std::size_t e = std::min<std::size_t>(
-            static_cast<std::size_t>(std::upper_bound(emitter_cdf_.begin(), emitter_cdf_.end(), u) - emitter_cdf_.begin()),
-            emitters_.size() - 1);
-        const std::uint32_t i = emitters_[e];
-        const auto& t = scene_->triangles[i];
+        // The first CDF entry above u (a linear scan for the usual few emissive triangles).
+        const std::size_t last = emitters_.size() - 1;
+        std::size_t e = 0;
+        if (last < 16) {
+            while (e < last && !(u < emitter_cdf_[e])) ++e;
+        } else {
+            e = std::min<std::size_t>(
+                static_cast<std::size_t>(std::upper_bound(emitter_cdf_.begin(), emitter_cdf_.end(), u) - emitter_cdf_.begin()),
+                last);
+        }
+        const EmitterShape& shape = emitter_shapes_[e];
         const glm::dvec2 b = uniform_triangle(uv);
-        const glm::dvec3 a(scene_->vertices[t[0]]), p1(scene_->vertices[t[1]]), p2(scene_->vertices[t[2]]);
-        const glm::dvec3 y = a + (p1 - a) * b.x + (p2 - a) * b.y;
-        const glm::dvec3 to = y - x;
+        const glm::dvec3 to = shape.corner + shape.edge1 * b.x + shape.edge2 * b.y - x;
         const double d2 = glm::dot(to, to);
         if (d2 <= 0.0) return s;
         s.distance = std::sqrt(d2);
-        s.direction = to / s.distance;
-        const double cos_light = -glm::dot(s.direction, normals_[i]);
+        s.direction = to * (1.0 / s.distance);
+        const double cos_light = -glm::dot(s.direction, shape.normal);
         if (cos_light <= 0.0) return s;  // emitters light their front side only
-        s.pdf = emitter_area_pdf_[i] * d2 / cos_light;
-        s.radiance = emission_[i];
+        s.pdf = shape.area_pdf * d2 / cos_light;
+        s.radiance = shape.emission;
         return s;
     }
 
@@ -316,6 +327,12 @@ private:
     std::vector<double> emitter_area_pdf_;  ///< per triangle: selection probability / area
     std::vector<std::uint32_t> emitters_;
     std::vector<double> emitter_cdf_;
+    /// Per emitter (in emitters_ order), what light sampling needs, without the scene's indices.
+    struct EmitterShape {
+        glm::dvec3 corner, edge1, edge2, normal, emission;
+        double area_pdf;
+    };
+    std::vector<EmitterShape> emitter_shapes_;
 };
 
 }  // namespace probeplace
