@@ -588,10 +588,15 @@ public:
             if (id == chosen[0] || id == chosen[1] || id == chosen[2] || id == chosen[3]) continue;
             m.insert(id, m.last, nullptr);
         }
-        // Oriented faces of the scratch mesh, keyed by their canonical rotation.
+        // The hole's boundary faces (each star tetrahedron's face opposite v, oriented with v on
+        // its positive side) in a small hash table keyed by their canonical rotation; then every
+        // scratch face is looked up: a match is the scratch tetrahedron behind a boundary face
+        // on v's side. (Hashing the few boundary faces and probing with the many scratch faces
+        // keeps the table small and sparse.)
         const std::size_t scratch = m.tets.size();
+        const std::size_t faces = out.star.size();
         std::size_t capacity = 64;
-        while (capacity < scratch * 8) capacity <<= 1;
+        while (capacity < faces * 4) capacity <<= 1;
         if (ws.face_stamps.size() < capacity || ++ws.stamp == 0) {
             ws.face_keys.assign(capacity * 2, 0);
             ws.face_values.assign(capacity, 0);
@@ -599,6 +604,7 @@ public:
             ws.stamp = 1;
         }
         const std::size_t mask = capacity - 1;
+        const int shift = 64 - detail::log2_of(capacity);
         auto key_of = [](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
             // rotate so that the smallest id comes first, keeping the cyclic order
             if (b < a && b < c) { const std::uint32_t t = a; a = b; b = c; c = t; }
@@ -606,29 +612,12 @@ public:
             return std::array<std::uint64_t, 2>{(static_cast<std::uint64_t>(a) << 32) | b, c};
         };
         auto slot_of = [&](const std::array<std::uint64_t, 2>& key) {
-            std::size_t h = static_cast<std::size_t>(detail::splitmix64(key[0] ^ (key[1] * 0x9E3779B97F4A7C15ull))) & mask;
+            std::size_t h = static_cast<std::size_t>(((key[0] + key[1] * 0xD1B54A32D192ED03ull) * 0x9E3779B97F4A7C15ull) >> shift);
             while (ws.face_stamps[h] == ws.stamp &&
                    (ws.face_keys[2 * h] != key[0] || ws.face_keys[2 * h + 1] != key[1]))
                 h = (h + 1) & mask;
             return h;
         };
-        for (std::uint32_t s = 0; s < scratch; ++s) {
-            if (m.dead[s]) continue;
-            for (int j = 0; j < 4; ++j) {
-                const Tet& st = m.tets[s];
-                const auto key = key_of(st.v[detail::kFace[j][0]], st.v[detail::kFace[j][1]],
-                                        st.v[detail::kFace[j][2]]);
-                const std::size_t h = slot_of(key);
-                ws.face_keys[2 * h] = key[0];
-                ws.face_keys[2 * h + 1] = key[1];
-                ws.face_stamps[h] = ws.stamp;
-                ws.face_values[h] = (s << 2) | static_cast<std::uint32_t>(j);
-            }
-        }
-        // Seeds: the scratch tetrahedron behind each boundary face, on v's side.
-        ws.boundary.assign(scratch * 4, 0);
-        ws.local_of.assign(scratch, kNone);
-        ws.stack.clear();
         for (const std::uint32_t t : out.star) {
             const Tet& tt = mesh_.tets[t];
             int i = 0;
@@ -636,16 +625,34 @@ public:
             const auto key = key_of(tt.v[detail::kFace[i][0]], tt.v[detail::kFace[i][1]],
                                     tt.v[detail::kFace[i][2]]);
             const std::size_t h = slot_of(key);
-            if (ws.face_stamps[h] != ws.stamp)
-                throw Error("DelaunayTriangulation: hole boundary face missing from the link "
-                            "triangulation (vertex " + std::to_string(v) + ")");
-            const std::uint32_t sf = ws.face_values[h];
-            ws.boundary[sf] = tt.n[i] + 1;
-            if (ws.local_of[sf >> 2] == kNone) {
-                ws.local_of[sf >> 2] = 0;  // visited; numbered below
-                ws.stack.push_back(sf >> 2);
+            ws.face_keys[2 * h] = key[0];
+            ws.face_keys[2 * h + 1] = key[1];
+            ws.face_stamps[h] = ws.stamp;
+            ws.face_values[h] = tt.n[i] + 1;  // the outer neighbour, + 1
+        }
+        ws.boundary.assign(scratch * 4, 0);
+        ws.local_of.assign(scratch, kNone);
+        ws.stack.clear();
+        std::size_t matched = 0;
+        for (std::uint32_t s = 0; s < scratch; ++s) {
+            if (m.dead[s]) continue;
+            const Tet& st = m.tets[s];
+            for (int j = 0; j < 4; ++j) {
+                const auto key = key_of(st.v[detail::kFace[j][0]], st.v[detail::kFace[j][1]],
+                                        st.v[detail::kFace[j][2]]);
+                const std::size_t h = slot_of(key);
+                if (ws.face_stamps[h] != ws.stamp) continue;
+                ws.boundary[(s << 2) | static_cast<std::uint32_t>(j)] = ws.face_values[h];
+                ++matched;
+                if (ws.local_of[s] == kNone) {
+                    ws.local_of[s] = 0;  // visited; numbered below
+                    ws.stack.push_back(s);
+                }
             }
         }
+        if (matched != faces)
+            throw Error("DelaunayTriangulation: hole boundary face missing from the link "
+                        "triangulation (vertex " + std::to_string(v) + ")");
         // Flood fill inside the hole, never crossing its boundary.
         ws.ids.clear();
         while (!ws.stack.empty()) {
