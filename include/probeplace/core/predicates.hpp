@@ -207,6 +207,7 @@ __extension__ typedef unsigned __int128 UInt128;
 inline bool to_common_integers(const double* d, int n, std::int64_t* out) {
     double largest = 0.0;
     for (int i = 0; i < n; ++i) largest = std::max(largest, std::fabs(d[i]));
+    if (!std::isfinite(largest)) return false;
     if (largest == 0.0) {
         for (int i = 0; i < n; ++i) out[i] = 0;
         return true;

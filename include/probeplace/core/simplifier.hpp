@@ -8,7 +8,9 @@
 /// removal, the probes whose cost changed (Connectivity::Trial::refresh) get new stamps:
 /// - eager: their costs are recomputed at once; this reproduces the exhaustive strategy.
 /// - lazy: they are marked dirty and recomputed only when their (stale) entry reaches the top.
-/// Ties are broken by the lower probe index. The removal record lists every removal and the
+/// Ties are broken by the lower probe index. In eager mode the heap's best remaining entry joins
+/// each refresh batch, so the next winner is the batch's best and its trial, kept by the worker
+/// that computed it, is committed as is: no trial runs outside the (parallel) batches. The removal record lists every removal and the
 /// error after it, so any prefix is a valid smaller set (apply_prefix).
 #pragma once
 
