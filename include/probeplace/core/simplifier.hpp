@@ -207,7 +207,7 @@ public:
             if (top.stamp != stamp_[top.probe] || !c_.is_live(top.probe)) continue;
             if (dirty_[top.probe]) {
                 dirty_[top.probe] = 0;
-                cost_[top.probe] = cost_of(top.probe, workers_[0].workspace, own(top.probe, main_slot_));
+                cost_[top.probe] = cost_of(top.probe, workers_[0].workspace, main_slot_);
                 ++record.cost_evaluations;
                 ++stamp_[top.probe];
                 if (std::isfinite(cost_[top.probe])) heap.push({cost_[top.probe], top.probe, stamp_[top.probe]});
@@ -218,7 +218,7 @@ public:
             Slot* slot = current_slot(top.probe);
             double cost = slot ? slot->cost : 0.0;
             if (!slot) {
-                slot = &own(top.probe, main_slot_);
+                slot = &main_slot_;
                 cost = cost_of(top.probe, workers_[0].workspace, *slot);
                 ++record.cost_evaluations;
             }
@@ -273,10 +273,12 @@ private:
         std::uint32_t probe;
         std::uint32_t stamp;
     };
+    /// The removal order: lower cost first, ties by the lower probe index.
+    static bool precedes(double a_cost, std::uint32_t a, double b_cost, std::uint32_t b) {
+        return a_cost < b_cost || (a_cost == b_cost && a < b);
+    }
     struct Later {  // min-heap on (cost, probe)
-        bool operator()(const Entry& a, const Entry& b) const {
-            return a.cost > b.cost || (a.cost == b.cost && a.probe > b.probe);
-        }
+        bool operator()(const Entry& a, const Entry& b) const { return precedes(b.cost, b.probe, a.cost, a.probe); }
     };
     using Heap = std::priority_queue<Entry, std::vector<Entry>, Later>;
     /// A trial with its per-EP errors and cost, tagged with the probe and the epoch (commit
@@ -289,11 +291,6 @@ private:
         std::uint64_t epoch = 0;
     };
 
-    Slot& own(std::uint32_t p, Slot& s) const {
-        s.probe = p;
-        s.epoch = epoch_;
-        return s;
-    }
     /// The slot holding p's trial of the current state, or null.
     Slot* current_slot(std::uint32_t p) {
         for (Worker& w : workers_)
@@ -305,7 +302,8 @@ private:
     /// Change of the global error sum if p were removed (+inf when it cannot be); the trial and
     /// the new per-EP errors are left in s.
     double cost_of(std::uint32_t p, typename C::Workspace& ws, Slot& s) const {
-        own(p, s);
+        s.probe = p;
+        s.epoch = epoch_;
         s.cost = std::numeric_limits<double>::infinity();
         if (!c_.trial_removal(p, ws, s.trial)) return s.cost;
         s.errors.resize(s.trial.affected_count());
@@ -329,7 +327,7 @@ private:
             const double cost = cost_of(probes[i], w.workspace, w.work);
             cost_[probes[i]] = cost;
             if (std::isfinite(cost) &&
-                (!w.has_best || cost < w.best.cost || (cost == w.best.cost && probes[i] < w.best.probe))) {
+                (!w.has_best || precedes(cost, probes[i], w.best.cost, w.best.probe))) {
                 std::swap(w.work, w.best);
                 w.has_best = true;
             }
