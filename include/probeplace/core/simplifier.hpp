@@ -10,8 +10,9 @@
 /// - lazy: they are marked dirty and recomputed only when their (stale) entry reaches the top.
 /// Ties are broken by the lower probe index. In eager mode the heap's best remaining entry joins
 /// each refresh batch, so the next winner is the batch's best and its trial, kept by the worker
-/// that computed it, is committed as is: no trial runs outside the (parallel) batches. The removal record lists every removal and the
-/// error after it, so any prefix is a valid smaller set (apply_prefix).
+/// that computed it, is committed as is: no trial runs outside the (parallel) batches.
+/// The removal record lists every removal and the error after it, so any prefix is a valid
+/// smaller set (apply_prefix).
 #pragma once
 
 #include <cmath>
