@@ -102,6 +102,60 @@ TEST(Delaunay, CubeWithCornersHasTheCubesVolume) {
     EXPECT_EQ(extreme, 8);  // exactly the cube corners
 }
 
+/// Brute force: v is not extreme exactly when it lies in a closed, non-degenerate tetrahedron of
+/// four other points (Caratheodory; the point sets here are not coplanar).
+bool extreme_by_brute_force(const std::vector<glm::dvec3>& p, std::size_t v) {
+    const std::size_t n = p.size();
+    const double* q = &p[v].x;
+    for (std::size_t a = 0; a < n; ++a)
+        for (std::size_t b = a + 1; b < n; ++b)
+            for (std::size_t c = b + 1; c < n; ++c)
+                for (std::size_t d = c + 1; d < n; ++d) {
+                    if (a == v || b == v || c == v || d == v) continue;
+                    const double *pa = &p[a].x, *pb = &p[b].x, *pc = &p[c].x, *pd = &p[d].x;
+                    const int o = orient3d(pa, pb, pc, pd);
+                    if (o == 0) continue;
+                    if (orient3d(q, pb, pc, pd) * o >= 0 && orient3d(pa, q, pc, pd) * o >= 0 &&
+                        orient3d(pa, pb, q, pd) * o >= 0 && orient3d(pa, pb, pc, q) * o >= 0)
+                        return false;
+                }
+    return true;
+}
+
+TEST(Delaunay, ExtremePointsAreTheHullPolytopesVerticesByBruteForce) {
+    // Subsets of a 4^3 lattice (hull facets and edges full of points), the ball of radius 2
+    // and an octahedron with points along its edges and inside its faces.
+    std::vector<std::vector<glm::dvec3>> sets;
+    std::mt19937 rng(5);
+    for (int trial = 0; trial < 6; ++trial) {
+        std::vector<glm::dvec3> s;
+        for (const auto& x : grid(4, 4, 4))
+            if (rng() % 3 == 0) s.push_back(x);
+        sets.push_back(s);
+    }
+    sets.push_back(ball_points(2));
+    sets.push_back({{2, 0, 0}, {-2, 0, 0}, {0, 2, 0}, {0, -2, 0}, {0, 0, 2}, {0, 0, -2},
+                    {1, 1, 0}, {1, 0, 1}, {-1, -1, 0}, {0.5, 0.5, 1}, {0, 0, 0}, {0.25, 0.25, 0.25}});
+    std::size_t extremes = 0, flat_hull = 0;  // extreme, and on the hull but not extreme
+    for (const auto& s : sets) {
+        DelaunayTriangulation dt;
+        dt.build(s.data(), s.size());
+        const auto p = snapped(dt);
+        for (std::uint32_t v = 0; v < s.size(); ++v) {
+            const bool expected = extreme_by_brute_force(p, v);
+            EXPECT_EQ(dt.is_extreme(v), expected) << "set of " << s.size() << " points, vertex " << v;
+            std::vector<std::uint32_t> link;
+            bool on_hull = false;
+            dt.link(v, link, &on_hull);
+            extremes += expected;
+            flat_hull += on_hull && !expected;
+        }
+    }
+    std::printf("%zu extreme, %zu non-extreme hull points\n", extremes, flat_hull);
+    EXPECT_GT(extremes, 40u);  // both kinds occur
+    EXPECT_GT(flat_hull, 40u);
+}
+
 TEST(Delaunay, RegularGridsAreValidAndFillTheBox) {
     for (const int n : {2, 3, 5, 10, 20, 40}) {
         DelaunayTriangulation dt;

@@ -589,10 +589,8 @@ public:
             m.insert(id, m.last, nullptr);
         }
         // The hole's boundary faces (each star tetrahedron's face opposite v, oriented with v on
-        // its positive side) in a small hash table keyed by their canonical rotation; then every
-        // scratch face is looked up: a match is the scratch tetrahedron behind a boundary face
-        // on v's side. (Hashing the few boundary faces and probing with the many scratch faces
-        // keeps the table small and sparse.)
+        // its positive side) in a small hash table keyed by their canonical rotation; a scratch
+        // face found there is the scratch tetrahedron behind a boundary face, on v's side.
         const std::size_t scratch = m.tets.size();
         const std::size_t faces = out.star.size();
         std::size_t capacity = 64;
@@ -633,34 +631,39 @@ public:
         ws.boundary.assign(scratch * 4, 0);
         ws.local_of.assign(scratch, kNone);
         ws.stack.clear();
-        std::size_t matched = 0;
-        for (std::uint32_t s = 0; s < scratch; ++s) {
-            if (m.dead[s]) continue;
+        ws.ids.clear();
+        // One seed: the first scratch tetrahedron behind a boundary face. Then a flood fill
+        // inside the hole (a ball, so face-connected), probing each face of each hole
+        // tetrahedron once: a match is a boundary face, anything else leads to another hole
+        // tetrahedron. Only the hole's faces are probed, not the whole scratch mesh's.
+        auto probe = [&](std::uint32_t s, int j) -> std::uint32_t {
             const Tet& st = m.tets[s];
-            for (int j = 0; j < 4; ++j) {
-                const auto key = key_of(st.v[detail::kFace[j][0]], st.v[detail::kFace[j][1]],
-                                        st.v[detail::kFace[j][2]]);
-                const std::size_t h = slot_of(key);
-                if (ws.face_stamps[h] != ws.stamp) continue;
-                ws.boundary[(s << 2) | static_cast<std::uint32_t>(j)] = ws.face_values[h];
-                ++matched;
-                if (ws.local_of[s] == kNone) {
+            const auto key = key_of(st.v[detail::kFace[j][0]], st.v[detail::kFace[j][1]],
+                                    st.v[detail::kFace[j][2]]);
+            const std::size_t h = slot_of(key);
+            return ws.face_stamps[h] == ws.stamp ? ws.face_values[h] : 0u;
+        };
+        for (std::uint32_t s = 0; s < scratch && ws.stack.empty(); ++s) {
+            if (m.dead[s]) continue;
+            for (int j = 0; j < 4; ++j)
+                if (probe(s, j) != 0) {
                     ws.local_of[s] = 0;  // visited; numbered below
                     ws.stack.push_back(s);
+                    break;
                 }
-            }
         }
-        if (matched != faces)
-            throw Error("DelaunayTriangulation: hole boundary face missing from the link "
-                        "triangulation (vertex " + std::to_string(v) + ")");
-        // Flood fill inside the hole, never crossing its boundary.
-        ws.ids.clear();
+        std::size_t matched = 0;
         while (!ws.stack.empty()) {
             const std::uint32_t s = ws.stack.back();
             ws.stack.pop_back();
             ws.ids.push_back(s);
             for (int j = 0; j < 4; ++j) {
-                if (ws.boundary[(s << 2) | static_cast<std::uint32_t>(j)] != 0) continue;
+                const std::uint32_t b = probe(s, j);
+                if (b != 0) {
+                    ws.boundary[(s << 2) | static_cast<std::uint32_t>(j)] = b;
+                    ++matched;
+                    continue;
+                }
                 const std::uint32_t nb = m.tets[s].n[j] >> 2;
                 if (ws.local_of[nb] == kNone) {
                     ws.local_of[nb] = 0;
@@ -668,6 +671,9 @@ public:
                 }
             }
         }
+        if (matched != faces)
+            throw Error("DelaunayTriangulation: hole boundary face missing from the link "
+                        "triangulation (vertex " + std::to_string(v) + ")");
         std::sort(ws.ids.begin(), ws.ids.end());
         for (std::uint32_t k = 0; k < ws.ids.size(); ++k) ws.local_of[ws.ids[k]] = k;
         out.tet_vertices.resize(ws.ids.size());
@@ -863,34 +869,47 @@ private:
         if (on_hull) *on_hull = hull;
     }
 
-    /// A hull vertex is extreme when it lies strictly outside the convex hull of its link (then
-    /// it is outside the hull of all other points; otherwise it is inside it).
+    /// Extreme points are the vertices of the convex hull polytope. Near a point on the surface
+    /// of a convex polytope, the facets through it number one (inside a facet), two (inside an
+    /// edge) or three or more (a vertex), and every facet through a vertex holds a hull triangle
+    /// at it. So a hull vertex is extreme exactly when its hull triangles span at least three
+    /// distinct planes: a few exact orientation tests per vertex (this used to triangulate every
+    /// hull vertex's link, which was most of build() on small sets, where most vertices are on
+    /// the hull).
     void compute_extreme_points() {
-        Workspace ws;
-        std::vector<std::uint32_t> s, l, hull;
-        for (std::uint32_t t = 0; t < mesh_.tets.size(); ++t) {  // hull vertices: those of infinite tets
-            if (mesh_.dead[t] || detail::TetMesh::infinite_index(mesh_.tets[t]) < 0) continue;
-            for (const std::uint32_t w : mesh_.tets[t].v)
-                if (w != kInfinite) hull.push_back(w);
+        struct FanFace {
+            std::uint32_t v, a, b;  // hull triangle (v, a, b), listed once for each of its vertices
+        };
+        std::vector<FanFace> fans;
+        for (std::uint32_t t = 0; t < mesh_.tets.size(); ++t) {
+            if (mesh_.dead[t]) continue;
+            const Tet& tt = mesh_.tets[t];
+            const int k = detail::TetMesh::infinite_index(tt);
+            if (k < 0) continue;
+            const std::uint32_t f[3] = {tt.v[detail::kFace[k][0]], tt.v[detail::kFace[k][1]],
+                                        tt.v[detail::kFace[k][2]]};
+            for (int i = 0; i < 3; ++i) fans.push_back({f[i], f[(i + 1) % 3], f[(i + 2) % 3]});
         }
-        std::sort(hull.begin(), hull.end());
-        hull.erase(std::unique(hull.begin(), hull.end()), hull.end());
-        for (const std::uint32_t v : hull) {
-            star(v, s);
-            link_of_star(v, s, l, nullptr);
-            detail::TetMesh& m = ws.mesh;
-            m.clear(xyz_.data());
-            std::uint32_t chosen[4];
-            if (!m.init_from(l.data(), l.size(), chosen)) { extreme_[v] = 1; continue; }
-            for (const std::uint32_t id : l)
-                if (id != chosen[0] && id != chosen[1] && id != chosen[2] && id != chosen[3])
-                    m.insert(id, m.last, nullptr);
-            const double* q = xyz_.data() + 3 * static_cast<std::size_t>(v);
-            for (std::uint32_t t = 0; t < m.tets.size() && !extreme_[v]; ++t) {
-                if (m.dead[t]) continue;
-                const int k = detail::TetMesh::infinite_index(m.tets[t]);
-                if (k >= 0 && m.face_orient(m.tets[t], k, q) > 0) extreme_[v] = 1;
+        std::sort(fans.begin(), fans.end(), [](const FanFace& x, const FanFace& y) {
+            return x.v != y.v ? x.v < y.v : (x.a != y.a ? x.a < y.a : x.b < y.b);
+        });
+        auto p = [&](std::uint32_t w) { return xyz_.data() + 3 * static_cast<std::size_t>(w); };
+        auto in_plane = [&](const FanFace& plane, const FanFace& f) {
+            return orient3d(p(plane.v), p(plane.a), p(plane.b), p(f.a)) == 0 &&
+                   orient3d(p(plane.v), p(plane.a), p(plane.b), p(f.b)) == 0;
+        };
+        for (std::size_t begin = 0, end = 0; begin < fans.size(); begin = end) {
+            end = begin;
+            while (end < fans.size() && fans[end].v == fans[begin].v) ++end;
+            const FanFace& first = fans[begin];
+            const FanFace* second = nullptr;
+            bool extreme = false;
+            for (std::size_t i = begin + 1; i < end && !extreme; ++i) {
+                if (in_plane(first, fans[i])) continue;
+                if (!second) second = &fans[i];
+                else if (!in_plane(*second, fans[i])) extreme = true;
             }
+            extreme_[first.v] = extreme ? 1 : 0;
         }
     }
 
