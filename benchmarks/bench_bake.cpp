@@ -2,7 +2,9 @@
 // - Bake_RayThroughput/<scene>: the baker's rays per second (one thread, every ray it casts:
 //   intersections and shadow rays) against raw rtcIntersect1/rtcOccluded1 on the very same rays,
 //   recorded from the same bake and replayed in the same run. Goal: baker >= 70% of raw
-//   (counter `fraction_of_raw`); the rest is shading, sampling and projection.
+//   (counter `fraction_of_raw`); the rest is shading, sampling and projection. The baker casts
+//   each probe's own rays (first segments, probe-light shadow rays) as packets of 8 from the
+//   probe, which Embree traverses faster than the single rays of the raw replay.
 // - Bake_Sponza10k: 10,000 probes over Sponza's probe volume at the default quality, 2 threads.
 //   Reports seconds and rays/s. No stated limit; the issue asks for the figure.
 #include <chrono>

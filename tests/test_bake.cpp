@@ -234,6 +234,47 @@ TEST(Bake, DeterministicForAnyThreadCount) {
     EXPECT_NE(bake_points<SH3>(b.tracer, points, settings, two).coefficients, a.coefficients);
 }
 
+// The packet calls the baker uses for a probe's rays agree with the single-ray calls, lane by
+// lane, for full and partial packets (Cornell box: shared edges, a light opening, closed walls).
+TEST(Bake, PacketRaysAgreeWithSingleRays) {
+    const Scene s = builtin_scene("cornell-box");
+    Baker b(s);
+    TraceContext context;
+    RandomStream rng(3, 0);
+    int hits = 0, mismatched = 0, blocked = 0;
+    for (int trial = 0; trial < 400; ++trial) {
+        const glm::dvec3 o(-0.8 + 1.6 * rng.uniform(), 0.1 + 1.7 * rng.uniform(), -0.8 + 1.6 * rng.uniform());
+        const int count = 1 + trial % PathTracer::kPacket;
+        glm::dvec3 d[PathTracer::kPacket];
+        double tfar[PathTracer::kPacket];
+        for (int k = 0; k < count; ++k) {
+            d[k] = uniform_sphere({rng.uniform(), rng.uniform()});
+            tfar[k] = 0.05 + 2.0 * rng.uniform();
+        }
+        PathTracer::Hit packet[PathTracer::kPacket];
+        bool visible[PathTracer::kPacket];
+        b.tracer.intersect_packet(o, d, count, packet, context);
+        b.tracer.occluded_packet(o, d, tfar, count, visible, context);
+        for (int k = 0; k < count; ++k) {
+            const PathTracer::Hit single = b.tracer.intersect(o, d[k], context);
+            ASSERT_EQ(packet[k].hit, single.hit);
+            if (single.hit) {
+                ++hits;
+                EXPECT_NEAR(packet[k].t, single.t, 1e-5 * (1.0 + single.t));
+                // on a shared edge either triangle is a correct hit
+                mismatched += packet[k].triangle != single.triangle;
+            }
+            const bool single_visible = b.tracer.unoccluded(o, d[k], tfar[k], context);
+            EXPECT_EQ(visible[k], single_visible);
+            blocked += !single_visible;
+        }
+    }
+    std::printf("%d hits, %d on the other triangle of an edge, %d blocked\n", hits, mismatched, blocked);
+    EXPECT_GT(hits, 1000);
+    EXPECT_LT(mismatched, 5);
+    EXPECT_GT(blocked, 500);
+}
+
 // The defaults keep the mean noise under 0.5% of the mean radiance over a grid of Cornell-box
 // probes, the figure BakeSettings documents.
 TEST(Bake, DefaultsKeepCornellBoxNoiseUnderHalfAPercent) {

@@ -99,40 +99,73 @@ PointBake<E> bake_point(const PathTracer& tracer, const glm::dvec3& x, std::uint
 
     std::size_t back_hits = 0;
     out.nearest_back = std::numeric_limits<double>::infinity();
+    struct LightRay {
+        glm::dvec3 direction;
+        double tfar;
+        glm::dvec3 value;
+    };
+    std::vector<LightRay> lights;  // one packet's probe-light samples (grows once)
     for (int b = 0; b < batches; ++b) {
         RandomStream shift_rng(settings.seed, index, 0xB47C0000ull + static_cast<std::uint64_t>(b));
-        double shift[kProbeDimensions], u[kProbeDimensions];
+        double shift[kProbeDimensions];
         for (double& v : shift) v = shift_rng.uniform();
         Moments<E> m{};
         for (auto& v : m) v = glm::dvec3(0.0);
         double mean = 0.0;
         const double weight = 1.0 / per_batch;
         const double weight_per_sphere = weight / (4.0 * kPi);
-        for (int s = 0; s < per_batch; ++s) {
-            const std::uint64_t sample = static_cast<std::uint64_t>(b) * per_batch + s;
-            RandomStream rng(settings.seed, index, sample);
-            direction_sequence().point(static_cast<std::uint64_t>(s), shift, u);
-            light_sequence().point(static_cast<std::uint64_t>(s), shift + 2, u + 2);
-            const glm::dvec3 w = uniform_sphere({u[0], u[1]});
-            FirstHit first;
-            const glm::dvec3 l = tracer.trace(x, w, rng, settings, context, &first);
-            accumulate<E>(m, w, l, 4.0 * kPi * weight);
-            mean += PathTracer::luminance(l) * weight;
-            if (first.back_face) {
-                ++back_hits;
-                // 1/d^2 weights: inside a solid every ray ends on a back face, and the nearest
-                // wall (the way out) must dominate the sum.
-                out.back_direction += w / std::max(first.distance * first.distance, 1e-12);
-                if (first.distance < out.nearest_back) {
-                    out.nearest_back = first.distance;
-                    out.nearest_back_direction = w;
+        // Samples go in packets of kPacket: their first rays (and then their probe-light
+        // shadow rays) leave from x together. Each sample's numbers depend on its index alone.
+        constexpr int kPacket = PathTracer::kPacket;
+        for (int s0 = 0; s0 < per_batch; s0 += kPacket) {
+            const int lanes = std::min(kPacket, per_batch - s0);
+            double lane_u[kPacket][kProbeDimensions];
+            glm::dvec3 w[kPacket];
+            PathTracer::Hit hits[kPacket];
+            for (int k = 0; k < lanes; ++k) {
+                const auto s = static_cast<std::uint64_t>(s0 + k);
+                direction_sequence().point(s, shift, lane_u[k]);
+                light_sequence().point(s, shift + 2, lane_u[k] + 2);
+                w[k] = uniform_sphere({lane_u[k][0], lane_u[k][1]});
+            }
+            tracer.intersect_packet(x, w, lanes, hits, context);
+            for (int k = 0; k < lanes; ++k) {
+                const std::uint64_t sample = static_cast<std::uint64_t>(b) * per_batch + static_cast<std::uint64_t>(s0 + k);
+                RandomStream rng(settings.seed, index, sample);
+                FirstHit first;
+                const glm::dvec3 l = tracer.trace(x, w[k], rng, settings, context, &first, &hits[k]);
+                accumulate<E>(m, w[k], l, 4.0 * kPi * weight);
+                mean += PathTracer::luminance(l) * weight;
+                if (first.back_face) {
+                    ++back_hits;
+                    // 1/d^2 weights: inside a solid every ray ends on a back face, and the nearest
+                    // wall (the way out) must dominate the sum.
+                    out.back_direction += w[k] / std::max(first.distance * first.distance, 1e-12);
+                    if (first.distance < out.nearest_back) {
+                        out.nearest_back = first.distance;
+                        out.nearest_back_direction = w[k];
+                    }
                 }
             }
-            if (!settings.indirect_only)
-                tracer.sample_probe_lights(x, u + 2, context, [&](const glm::dvec3& dir, const glm::dvec3& value) {
-                    accumulate<E>(m, dir, value, weight);
-                    mean += PathTracer::luminance(value) * weight_per_sphere;
+            if (settings.indirect_only) continue;
+            lights.clear();
+            for (int k = 0; k < lanes; ++k)
+                tracer.probe_light_samples(x, lane_u[k] + 2, [&](const glm::dvec3& dir, double tfar, const glm::dvec3& value) {
+                    lights.push_back({dir, tfar, value});
                 });
+            for (std::size_t i = 0; i < lights.size(); i += kPacket) {
+                const int count = static_cast<int>(std::min<std::size_t>(kPacket, lights.size() - i));
+                glm::dvec3 dirs[kPacket];
+                double tfar[kPacket];
+                bool visible[kPacket];
+                for (int k = 0; k < count; ++k) { dirs[k] = lights[i + k].direction; tfar[k] = lights[i + k].tfar; }
+                tracer.occluded_packet(x, dirs, tfar, count, visible, context);
+                for (int k = 0; k < count; ++k) {
+                    if (!visible[k]) continue;
+                    accumulate<E>(m, dirs[k], lights[i + k].value, weight);
+                    mean += PathTracer::luminance(lights[i + k].value) * weight_per_sphere;
+                }
+            }
         }
         for (int k = 0; k < E::kCount; ++k) total[k] += (m[k] + delta[k]) / double(batches);
         batch_mean[static_cast<std::size_t>(b)] = mean + delta_mean;

@@ -59,6 +59,7 @@ public:
         const std::size_t n = scene.triangles.size();
         normals_.resize(n);
         albedo_.resize(n);
+        albedo_over_pi_.resize(n);
         emission_.resize(n);
         emitter_area_pdf_.assign(n, 0.0);
         for (const auto& sun : scene.sun_lights)
@@ -69,6 +70,7 @@ public:
             const double twice_area = glm::length(cross);
             normals_[i] = twice_area > 0.0 ? cross / twice_area : glm::dvec3(0.0);
             albedo_[i] = glm::dvec3(scene.materials[scene.triangle_material[i]].albedo);
+            albedo_over_pi_[i] = albedo_[i] * kInvPi;
             emission_[i] = glm::dvec3(scene.materials[scene.triangle_material[i]].emission);
             const glm::dvec3 le = emission_[i];
             const double power = 0.5 * twice_area * luminance(le);
@@ -125,6 +127,57 @@ public:
         return h;
     }
 
+    /// Rays traced together by intersect_packet and occluded_packet.
+    static constexpr int kPacket = 8;
+
+    /// intersect() of `count` (<= kPacket) rays that share their origin, as one Embree packet:
+    /// a probe's rays all leave from it, and Embree traverses such a packet faster than the
+    /// single rays (Bake_RayThroughput_*).
+    void intersect_packet(const glm::dvec3& o, const glm::dvec3* d, int count, Hit* out, TraceContext& context) const {
+        RTCIntersectContext ctx;
+        rtcInitIntersectContext(&ctx);
+        alignas(32) RTCRayHit8 rh;
+        alignas(32) int valid[kPacket];
+        for (int k = 0; k < kPacket; ++k) {
+            valid[k] = k < count ? -1 : 0;
+            set_lane(rh.ray, k, o, k < count ? d[k] : d[0], std::numeric_limits<float>::infinity());
+            rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
+            rh.hit.primID[k] = RTC_INVALID_GEOMETRY_ID;
+        }
+        for (int k = 0; k < count; ++k) {
+            ++context.rays;
+            if (context.log) context.log->push_back({glm::vec3(o), glm::vec3(d[k]), rh.ray.tfar[k], false});
+        }
+        rtcIntersect8(valid, embree_->get(), &ctx, &rh);
+        for (int k = 0; k < count; ++k) {
+            out[k] = Hit{};
+            if (rh.hit.geomID[k] != RTC_INVALID_GEOMETRY_ID) {
+                out[k].hit = true;
+                out[k].t = rh.ray.tfar[k];
+                out[k].triangle = rh.hit.primID[k];
+            }
+        }
+    }
+
+    /// unoccluded() of `count` (<= kPacket) rays that share their origin, as one packet.
+    void occluded_packet(const glm::dvec3& o, const glm::dvec3* d, const double* tfar, int count, bool* visible,
+                         TraceContext& context) const {
+        RTCIntersectContext ctx;
+        rtcInitIntersectContext(&ctx);
+        alignas(32) RTCRay8 ray;
+        alignas(32) int valid[kPacket];
+        for (int k = 0; k < kPacket; ++k) {
+            valid[k] = k < count ? -1 : 0;
+            set_lane(ray, k, o, k < count ? d[k] : d[0], static_cast<float>(k < count ? tfar[k] : 0.0));
+        }
+        for (int k = 0; k < count; ++k) {
+            ++context.rays;
+            if (context.log) context.log->push_back({glm::vec3(o), glm::vec3(d[k]), ray.tfar[k], true});
+        }
+        rtcOccluded8(valid, embree_->get(), &ctx, &ray);
+        for (int k = 0; k < count; ++k) visible[k] = ray.tfar[k] >= 0.0f;
+    }
+
     /// True when nothing blocks o + t d for t in (0, tfar).
     bool unoccluded(const glm::dvec3& o, const glm::dvec3& d, double tfar, TraceContext& context) const {
         RTCIntersectContext ctx;
@@ -151,33 +204,34 @@ public:
         }
     }
 
-    /// One sample of the sun(s) and the area lights as seen from a probe at x: (direction,
-    /// weighted radiance / pdf). The area-light part is MIS-weighted against the probe's uniform
-    /// sphere directions (pdf 1/4pi), which trace() weights the other way. `u` holds 5 numbers in
-    /// [0, 1) (the baker passes low-discrepancy ones): emitter choice, point on it, sun disc.
+    /// One sample of the sun(s) and the area lights as seen from a probe at x, before its
+    /// shadow rays: sink(direction, tfar, weighted radiance / pdf), to be counted when the ray
+    /// from x along direction is unoccluded up to tfar. The area-light part is MIS-weighted
+    /// against the probe's uniform sphere directions (pdf 1/4pi), which trace() weights the
+    /// other way. `u` holds 5 numbers in [0, 1) (the baker passes low-discrepancy ones): emitter
+    /// choice, point on it, sun disc.
     template <class Sink>
-    void sample_probe_lights(const glm::dvec3& x, const double* u, TraceContext& context, Sink&& sink) const {
-        for (std::size_t k = 0; k < scene_->sun_lights.size(); ++k) {
-            const SunLight& sun = scene_->sun_lights[k];
-            const glm::dvec3 w = sample_sun(k, {u[3], u[4]});
-            if (unoccluded(x, w, kInfinity, context)) sink(w, glm::dvec3(sun.irradiance));
-        }
+    void probe_light_samples(const glm::dvec3& x, const double* u, Sink&& sink) const {
+        for (std::size_t k = 0; k < scene_->sun_lights.size(); ++k)
+            sink(sample_sun(k, {u[3], u[4]}), kInfinity, glm::dvec3(scene_->sun_lights[k].irradiance));
         if (emitters_.empty()) return;
         const LightSample ls = sample_emitter(x, u[0], {u[1], u[2]});
-        if (ls.pdf > 0.0 && unoccluded(x, ls.direction, ls.distance * (1.0 - 1e-4) - epsilon_, context))
-            sink(ls.direction, ls.radiance * (power_heuristic(ls.pdf, kSpherePdf) / ls.pdf));
+        if (ls.pdf > 0.0)
+            sink(ls.direction, ls.distance * (1.0 - 1e-4) - epsilon_,
+                 ls.radiance * power_heuristic_over_pdf(ls.pdf, kSpherePdf));
     }
 
     /// Radiance arriving at x from direction -d (the ray x + t d), estimated with one path.
-    /// `first` (may be null) receives what the first segment hit.
+    /// `first` (may be null) receives what the first segment hit. `first_hit` (may be null):
+    /// that segment already traced (by intersect_packet).
     glm::dvec3 trace(const glm::dvec3& x, const glm::dvec3& d0, RandomStream& rng, const BakeSettings& settings,
-                     TraceContext& context, FirstHit* first = nullptr) const {
+                     TraceContext& context, FirstHit* first = nullptr, const Hit* first_hit = nullptr) const {
         glm::dvec3 radiance(0.0), beta(1.0);
         glm::dvec3 o = x, d = d0;
         double previous_pdf = kSpherePdf;  // the probe samples directions uniformly
         for (int vertex = 1;; ++vertex) {
             const bool counts = !(settings.indirect_only && vertex == 1);
-            const Hit h = intersect(o, d, context);
+            const Hit h = vertex == 1 && first_hit ? *first_hit : intersect(o, d, context);
             if (!h.hit) {
                 if (counts && scene_->sky.active()) {
                     const double w = vertex == 1 ? 1.0 : power_heuristic(previous_pdf, kSpherePdf);
@@ -189,17 +243,19 @@ public:
             const double cos_in = glm::dot(d, ng);
             if (vertex == 1 && first) *first = {true, cos_in > 0.0, h.t};
             if (counts && cos_in < 0.0 && emitter_area_pdf_[h.triangle] > 0.0) {
-                const double light_pdf = emitter_area_pdf_[h.triangle] * h.t * h.t / -cos_in;
-                radiance += beta * emission_[h.triangle] * power_heuristic(previous_pdf, light_pdf);
+                // The power heuristic of previous_pdf against the light's solid-angle pdf
+                // (area pdf * t^2 / -cos_in), both scaled by -cos_in: no division for the pdf.
+                const double a = previous_pdf * -cos_in, l = emitter_area_pdf_[h.triangle] * h.t * h.t;
+                radiance += beta * emission_[h.triangle] * ((a * a) / (a * a + l * l));
             }
             if (vertex > settings.bounces) break;
             const glm::dvec3& albedo = albedo_[h.triangle];
             if (albedo.x <= 0.0 && albedo.y <= 0.0 && albedo.z <= 0.0) break;
             const glm::dvec3 n = cos_in < 0.0 ? ng : -ng;  // two-sided Lambertian
             const glm::dvec3 p = o + d * h.t + n * epsilon_;
-            radiance += beta * (albedo / kPi) * direct_at_surface(p, n, rng, context);
+            radiance += beta * albedo_over_pi_[h.triangle] * direct_at_surface(p, n, rng, context);
             d = cosine_hemisphere(n, {rng.uniform(), rng.uniform()});
-            previous_pdf = std::max(0.0, glm::dot(n, d)) / kPi;
+            previous_pdf = std::max(0.0, glm::dot(n, d)) * kInvPi;
             o = p;
             beta *= albedo;
             if (vertex >= settings.russian_roulette_depth) {
@@ -214,6 +270,7 @@ public:
 private:
     static constexpr double kInfinity = std::numeric_limits<double>::infinity();
     static constexpr double kSpherePdf = 1.0 / (4.0 * kPi);
+    static constexpr double kInvPi = 1.0 / kPi;
 
     struct LightSample {
         glm::dvec3 direction{0.0};
@@ -235,6 +292,22 @@ private:
         r.mask = 0xFFFFFFFFu;
         r.id = 0;
         r.flags = 0;
+    }
+
+    template <class Ray>
+    static void set_lane(Ray& r, int k, const glm::dvec3& o, const glm::dvec3& d, float tfar) {
+        r.org_x[k] = static_cast<float>(o.x);
+        r.org_y[k] = static_cast<float>(o.y);
+        r.org_z[k] = static_cast<float>(o.z);
+        r.dir_x[k] = static_cast<float>(d.x);
+        r.dir_y[k] = static_cast<float>(d.y);
+        r.dir_z[k] = static_cast<float>(d.z);
+        r.tnear[k] = 0.0f;
+        r.tfar[k] = tfar;
+        r.time[k] = 0.0f;
+        r.mask[k] = 0xFFFFFFFFu;
+        r.id[k] = 0;
+        r.flags[k] = 0;
     }
 
     static double spot_falloff(const SpotLight& l, const glm::dvec3& towards_x) {
@@ -307,13 +380,13 @@ private:
             const double c = glm::dot(n, ls.direction);
             if (ls.pdf > 0.0 && c > 0.0 &&
                 unoccluded(p, ls.direction, ls.distance * (1.0 - 1e-4) - epsilon_, context))
-                sum += ls.radiance * (c * power_heuristic(ls.pdf, c / kPi) / ls.pdf);
+                sum += ls.radiance * (c * power_heuristic_over_pdf(ls.pdf, c * kInvPi));
         }
         if (scene_->sky.active()) {
             const glm::dvec3 w = uniform_sphere({rng.uniform(), rng.uniform()});
             const double c = glm::dot(n, w);
             if (c > 0.0 && unoccluded(p, w, kInfinity, context))
-                sum += glm::dvec3(scene_->sky.radiance(glm::vec3(w))) * (c * power_heuristic(kSpherePdf, c / kPi) / kSpherePdf);
+                sum += glm::dvec3(scene_->sky.radiance(glm::vec3(w))) * (c * power_heuristic_over_pdf(kSpherePdf, c * kInvPi));
         }
         return sum;
     }
@@ -322,7 +395,7 @@ private:
     const EmbreeScene* embree_;
     double epsilon_ = 1e-4;
     double diagonal_ = 1.0;
-    std::vector<glm::dvec3> normals_, albedo_, emission_;  // per triangle (one cache line apart, not two lookups)
+    std::vector<glm::dvec3> normals_, albedo_, albedo_over_pi_, emission_;  // per triangle (one cache line apart, not two lookups)
     std::vector<double> sun_cos_max_;
     std::vector<double> emitter_area_pdf_;  ///< per triangle: selection probability / area
     std::vector<std::uint32_t> emitters_;

@@ -130,4 +130,10 @@ inline double power_heuristic(double pdf, double other) {
     return a + b > 0.0 ? a / (a + b) : 0.0;
 }
 
+/// power_heuristic(pdf, other) / pdf for pdf > 0 (what a light sample's contribution needs), with
+/// one division instead of two.
+inline double power_heuristic_over_pdf(double pdf, double other) {
+    return pdf / (pdf * pdf + other * other);
+}
+
 }  // namespace probeplace
