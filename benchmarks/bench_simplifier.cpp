@@ -5,6 +5,8 @@
 // - queue against exhaustive, 500 probes / 2000 EPs down to 50%: goal ratio >= 1000.
 // - scale: 50x40x50 grid (1e5 probes), 2e5 EPs, SH3, Delaunay, down to 10%: goal under 30 s on
 //   2 cores; 1e6 probes / 2e6 EPs: under 5 minutes and 4 GB; time close to N log N.
+//   Simplify_Scale/<size>/<threads>/<spatial>: the EPs in spatial order (1, how the tool and
+//   the pipeline hand them over) or in random order (0).
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -137,7 +139,16 @@ void Simplify_Scale(benchmark::State& state) {
     const int dims[3][3] = {{25, 16, 25}, {50, 40, 50}, {100, 100, 100}};
     const auto& d = dims[which];
     const std::size_t n = std::size_t(d[0]) * d[1] * d[2];
-    const auto c = grid_case<SH3>(d[0], d[1], d[2], 2 * n, false);
+    auto c = grid_case<SH3>(d[0], d[1], d[2], 2 * n, false);
+    // range(2) = 1: the EPs in spatial_order, as `probeplace simplify` passes them (and as the
+    // pipeline's VDB scatter makes them); 0: in the random order they were drawn in.
+    const bool spatial = state.range(2) != 0;
+    if (spatial) {
+        const auto order = spatial_order(c.points.data(), c.points.size());
+        std::vector<glm::vec3> sorted(order.size());
+        for (std::size_t i = 0; i < order.size(); ++i) sorted[i] = c.points[order[i]];
+        c.points.swap(sorted);
+    }
     MetricSettings ms;
     SimplifySettings ss;
     ss.target_fraction = 0.1;
@@ -196,5 +207,8 @@ void smoke_Office(benchmark::State& state) {
 BENCHMARK(Simplify_Office)->Args({32, 1})->Args({32, 2})->Args({0, 1})->Args({0, 2})->Unit(benchmark::kMillisecond);
 BENCHMARK(Simplify_LazyVsEager)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(Simplify_QueueVsExhaustive)->Unit(benchmark::kSecond)->Iterations(1);
-BENCHMARK(Simplify_Scale)->Args({0, 2})->Args({1, 2})->Args({2, 2})->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(Simplify_Scale)
+    ->Args({0, 2, 1})->Args({1, 2, 1})->Args({2, 2, 1})  // EPs in spatial order
+    ->Args({0, 2, 0})->Args({1, 2, 0})->Args({2, 2, 0})  // EPs in random order
+    ->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(smoke_Office)->Name("smoke/Simplify_Office")->Iterations(2);

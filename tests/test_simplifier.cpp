@@ -1,6 +1,7 @@
 // The priority-queue simplifier against the exhaustive reference and from-scratch recomputation.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 
 #include "probeplace/knn.hpp"
@@ -265,4 +266,38 @@ TEST(Simplifier, SameResultForAnyThreadCount) {
             EXPECT_EQ(r.error_after, first.error_after) << threads;  // bit-identical
         }
     }
+}
+
+// spatial_order is a Hilbert curve: on a shuffled 8^3 lattice every step goes to a face
+// neighbour. Reordering the EPs changes only the summation order of the error: the same
+// removals, errors equal to 1e-9 relative.
+TEST(Simplifier, SpatialOrderOfThePointsIsAHilbertCurveAndKeepsTheResult) {
+    std::vector<glm::vec3> lattice;
+    for (int i = 0; i < 8; ++i)
+        for (int j = 0; j < 8; ++j)
+            for (int k = 0; k < 8; ++k) lattice.push_back({0.5f * i, 0.5f * j, 0.5f * k});
+    std::shuffle(lattice.begin(), lattice.end(), std::mt19937(4));
+    const auto order = spatial_order(lattice.data(), lattice.size());
+    ASSERT_EQ(order.size(), lattice.size());
+    std::vector<std::uint8_t> seen(order.size(), 0);
+    for (const auto i : order) seen.at(i) += 1;
+    EXPECT_EQ(std::count(seen.begin(), seen.end(), 1), std::ptrdiff_t(seen.size()));  // a permutation
+    for (std::size_t i = 1; i < order.size(); ++i)
+        EXPECT_FLOAT_EQ(glm::length(lattice[order[i]] - lattice[order[i - 1]]), 0.5f) << i;
+
+    const Scene s = random_scene(8, 300, 2000);
+    Scene sorted = s;
+    const auto ep_order = spatial_order(s.points.data(), s.points.size());
+    for (std::size_t i = 0; i < ep_order.size(); ++i) sorted.points[i] = s.points[ep_order[i]];
+    MetricSettings ms;
+    SimplifySettings ss;
+    ss.target_fraction = 0.3;
+    ss.tolerance_percent = -1;
+    Metric<SH2> m1(ms), m2(ms);
+    const RemovalRecord a = run_queue<DelaunayConnectivity>(s, ms, ss, m1);
+    const RemovalRecord b = run_queue<DelaunayConnectivity>(sorted, ms, ss, m2);
+    EXPECT_EQ(a.order, b.order);
+    ASSERT_EQ(a.error_after.size(), b.error_after.size());
+    for (std::size_t i = 0; i < a.error_after.size(); ++i)
+        EXPECT_NEAR(a.error_after[i], b.error_after[i], 1e-9 * a.error_after[i]) << i;
 }

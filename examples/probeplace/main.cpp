@@ -67,7 +67,12 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
     if (in.evaluation_points.empty())
         throw pp::InputError(o.input + ": /evaluation_points: missing or empty; the simplifier needs EPs");
     const pp::MetricSettings ms = metric_settings(o);
-    Builder<C> builder{&in.positions, &in.evaluation_points, 0.0};
+    // The simplifier visits the EPs of a star together: it gets them in spatial order (the
+    // output keeps the input's order; see spatial_order).
+    const auto ep_order = pp::spatial_order(in.evaluation_points.data(), in.evaluation_points.size());
+    std::vector<glm::vec3> points(ep_order.size());
+    for (std::size_t i = 0; i < ep_order.size(); ++i) points[i] = in.evaluation_points[ep_order[i]];
+    Builder<C> builder{&in.positions, &points, 0.0};
     C connectivity;
     std::vector<std::uint32_t> all(in.positions.size());
     for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
@@ -77,8 +82,13 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
         throw pp::InputError(o.input + ": /positions: " + e.what());
     }
     if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>) builder.lattice = connectivity.triangulation().lattice();
-    std::vector<typename E::Coefficients> reference =
-        in.reference.empty() ? pp::interpolate_points<E>(connectivity, probes.data()) : unflatten<E>(in.reference);
+    std::vector<typename E::Coefficients> reference;
+    if (in.reference.empty()) {
+        reference = pp::interpolate_points<E>(connectivity, probes.data());
+    } else {
+        const auto rows = unflatten<E>(in.reference);
+        for (const std::uint32_t e : ep_order) reference.push_back(rows[e]);
+    }
     pp::Metric<E> metric(ms);
     metric.set_reference(reference.data(), reference.size());
 

@@ -658,17 +658,18 @@ public:
             ws.stack.pop_back();
             ws.ids.push_back(s);
             for (int j = 0; j < 4; ++j) {
+                // A neighbour already in the hole shares an inner face with this one (a boundary
+                // face has the hole on one side only): inner faces are probed from one side.
+                const std::uint32_t nb = m.tets[s].n[j] >> 2;
+                if (ws.local_of[nb] != kNone) continue;
                 const std::uint32_t b = probe(s, j);
                 if (b != 0) {
                     ws.boundary[(s << 2) | static_cast<std::uint32_t>(j)] = b;
                     ++matched;
                     continue;
                 }
-                const std::uint32_t nb = m.tets[s].n[j] >> 2;
-                if (ws.local_of[nb] == kNone) {
-                    ws.local_of[nb] = 0;
-                    ws.stack.push_back(nb);
-                }
+                ws.local_of[nb] = 0;
+                ws.stack.push_back(nb);
             }
         }
         if (matched != faces)

@@ -138,4 +138,24 @@ inline std::vector<std::pair<std::uint64_t, std::uint32_t>> hilbert_sorted(
 }
 
 }  // namespace detail
+
+/// The order of n points (anything with x, y, z) along a Hilbert curve over their bounding box:
+/// order[i] is the index of the i-th point. The simplifier visits the EPs of one star together,
+/// so EPs stored in this order share cache lines and pages: give the connectivity and the
+/// metric EPs (and reference rows) in this order when they come in no spatial order (the
+/// `probeplace simplify` tool does; the pipeline's scattered EPs already come in VDB leaf
+/// order). Random order costs about a fifth of the time at 10^5 probes (Simplify_Scale).
+template <class Vec3>
+std::vector<std::uint32_t> spatial_order(const Vec3* points, std::size_t n) {
+    std::vector<double> xyz(3 * n);
+    for (std::size_t i = 0; i < n; ++i) {
+        xyz[3 * i] = static_cast<double>(points[i].x);
+        xyz[3 * i + 1] = static_cast<double>(points[i].y);
+        xyz[3 * i + 2] = static_cast<double>(points[i].z);
+    }
+    const auto keyed = detail::hilbert_sorted(xyz.data(), n);
+    std::vector<std::uint32_t> order(n);
+    for (std::size_t i = 0; i < n; ++i) order[i] = keyed[i].second;
+    return order;
+}
 }  // namespace probeplace
