@@ -1,6 +1,7 @@
 // Exact predicates against 128-bit integer determinants, and the perturbation's contract.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "probeplace/core/predicates.hpp"
@@ -126,6 +127,45 @@ TEST(Predicates, PerturbedInsphereIsNeverZeroAndConsistent) {
 }
 
 #if defined(PROBEPLACE_HAS_INT128)
+// The integer conversion's unit, read off the exponent bits, against frexp/ldexp: magnitudes
+// from subnormal to near-overflow, integers in the unit and values that are not.
+TEST(Predicates, CommonIntegerUnitMatchesFrexpAndLdexp) {
+    std::mt19937_64 rng(17);
+    int converted = 0;
+    for (int trial = 0; trial < 20000; ++trial) {
+        const int exponent = static_cast<int>(rng() % 2098) - 1074;  // 2^-1074 .. 2^1023
+        double d[3];
+        for (double& x : d) {
+            const double m = static_cast<double>(rng() >> 12) / 4503599627370496.0;  // [0, 1)
+            x = std::ldexp(m, exponent) * ((rng() & 1) ? -1.0 : 1.0);
+            if (rng() % 4 != 0) x = std::ldexp(std::nearbyint(std::ldexp(x, 30 - exponent)), exponent - 30);
+        }
+        std::int64_t got[3], expected[3];
+        const bool ok = detail::to_common_integers(d, 3, got);
+        // reference: the unit 2^(e - 41) with largest < 2^e, by the library calls
+        double largest = 0.0;
+        for (const double x : d) largest = std::max(largest, std::fabs(x));
+        bool expected_ok = true;
+        if (largest > 0.0) {
+            int e = 0;
+            std::frexp(largest, &e);
+            const double scale = std::ldexp(1.0, 41 - e);
+            for (int i = 0; i < 3; ++i) {
+                const double y = d[i] * scale;
+                expected[i] = static_cast<std::int64_t>(y);
+                expected_ok = expected_ok && static_cast<double>(expected[i]) == y;
+            }
+        } else {
+            for (auto& v : expected) v = 0;
+        }
+        ASSERT_EQ(ok, expected_ok) << d[0] << " " << d[1] << " " << d[2];
+        if (!ok) continue;
+        ++converted;
+        for (int i = 0; i < 3; ++i) EXPECT_EQ(got[i], expected[i]);
+    }
+    EXPECT_GT(converted, 2000);
+}
+
 TEST(Predicates, IntegerStageAgreesWithExpansionsAtFullLatticeRange) {
     // Differences up to 2^41 lattice units (the largest a DelaunayTriangulation produces), in
     // generic, exactly cospherical/coplanar (scaled small-integer configurations) and

@@ -22,6 +22,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <cstdint>
 #include <vector>
 
@@ -212,9 +213,22 @@ inline bool to_common_integers(const double* d, int n, std::int64_t* out) {
         for (int i = 0; i < n; ++i) out[i] = 0;
         return true;
     }
-    int e = 0;
-    std::frexp(largest, &e);  // largest < 2^e
-    const double scale = std::ldexp(1.0, 41 - e);
+    // largest < 2^e (frexp's e) and scale = 2^(41 - e), read off and built from the exponent
+    // bits (frexp and ldexp are library calls, and this runs on every degenerate predicate);
+    // subnormal or out-of-range cases take the library calls.
+    std::uint64_t bits = 0;
+    std::memcpy(&bits, &largest, sizeof bits);
+    const int biased = static_cast<int>(bits >> 52);  // largest > 0: no sign bit
+    int e = biased - 1022;
+    const int scale_biased = 41 - e + 1023;
+    double scale = 0.0;
+    if (biased != 0 && scale_biased > 0 && scale_biased < 2047) {
+        const std::uint64_t scale_bits = static_cast<std::uint64_t>(scale_biased) << 52;
+        std::memcpy(&scale, &scale_bits, sizeof scale);
+    } else {
+        std::frexp(largest, &e);
+        scale = std::ldexp(1.0, 41 - e);
+    }
     for (int i = 0; i < n; ++i) {
         const double x = d[i] * scale;  // exact: scaling by a power of two
         const std::int64_t k = static_cast<std::int64_t>(x);
