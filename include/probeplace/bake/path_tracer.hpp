@@ -138,15 +138,10 @@ public:
         rtcInitIntersectContext(&ctx);
         alignas(32) RTCRayHit8 rh;
         alignas(32) int valid[kPacket];
+        start_packet(rh.ray, valid, o, d, nullptr, count, false, context);
         for (int k = 0; k < kPacket; ++k) {
-            valid[k] = k < count ? -1 : 0;
-            set_lane(rh.ray, k, o, k < count ? d[k] : d[0], std::numeric_limits<float>::infinity());
             rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
             rh.hit.primID[k] = RTC_INVALID_GEOMETRY_ID;
-        }
-        for (int k = 0; k < count; ++k) {
-            ++context.rays;
-            if (context.log) context.log->push_back({glm::vec3(o), glm::vec3(d[k]), rh.ray.tfar[k], false});
         }
         rtcIntersect8(valid, embree_->get(), &ctx, &rh);
         for (int k = 0; k < count; ++k) {
@@ -166,14 +161,7 @@ public:
         rtcInitIntersectContext(&ctx);
         alignas(32) RTCRay8 ray;
         alignas(32) int valid[kPacket];
-        for (int k = 0; k < kPacket; ++k) {
-            valid[k] = k < count ? -1 : 0;
-            set_lane(ray, k, o, k < count ? d[k] : d[0], static_cast<float>(k < count ? tfar[k] : 0.0));
-        }
-        for (int k = 0; k < count; ++k) {
-            ++context.rays;
-            if (context.log) context.log->push_back({glm::vec3(o), glm::vec3(d[k]), ray.tfar[k], true});
-        }
+        start_packet(ray, valid, o, d, tfar, count, true, context);
         rtcOccluded8(valid, embree_->get(), &ctx, &ray);
         for (int k = 0; k < count; ++k) visible[k] = ray.tfar[k] >= 0.0f;
     }
@@ -294,20 +282,31 @@ private:
         r.flags = 0;
     }
 
-    template <class Ray>
-    static void set_lane(Ray& r, int k, const glm::dvec3& o, const glm::dvec3& d, float tfar) {
-        r.org_x[k] = static_cast<float>(o.x);
-        r.org_y[k] = static_cast<float>(o.y);
-        r.org_z[k] = static_cast<float>(o.z);
-        r.dir_x[k] = static_cast<float>(d.x);
-        r.dir_y[k] = static_cast<float>(d.y);
-        r.dir_z[k] = static_cast<float>(d.z);
-        r.tnear[k] = 0.0f;
-        r.tfar[k] = tfar;
-        r.time[k] = 0.0f;
-        r.mask[k] = 0xFFFFFFFFu;
-        r.id[k] = 0;
-        r.flags[k] = 0;
+    /// Fills a packet's lanes as set_ray does (lanes from `count` on inactive) and counts and
+    /// logs its rays. tfar: per ray, or null for unbounded rays.
+    static void start_packet(RTCRay8& r, int* valid, const glm::dvec3& o, const glm::dvec3* d, const double* tfar,
+                             int count, bool shadow, TraceContext& context) {
+        for (int k = 0; k < kPacket; ++k) {
+            const bool active = k < count;
+            const glm::dvec3& dk = active ? d[k] : d[0];
+            valid[k] = active ? -1 : 0;
+            r.org_x[k] = static_cast<float>(o.x);
+            r.org_y[k] = static_cast<float>(o.y);
+            r.org_z[k] = static_cast<float>(o.z);
+            r.dir_x[k] = static_cast<float>(dk.x);
+            r.dir_y[k] = static_cast<float>(dk.y);
+            r.dir_z[k] = static_cast<float>(dk.z);
+            r.tnear[k] = 0.0f;
+            r.tfar[k] = !active ? 0.0f : (tfar ? static_cast<float>(tfar[k]) : std::numeric_limits<float>::infinity());
+            r.time[k] = 0.0f;
+            r.mask[k] = 0xFFFFFFFFu;
+            r.id[k] = 0;
+            r.flags[k] = 0;
+        }
+        for (int k = 0; k < count; ++k) {
+            ++context.rays;
+            if (context.log) context.log->push_back({glm::vec3(o), glm::vec3(d[k]), r.tfar[k], shadow});
+        }
     }
 
     static double spot_falloff(const SpotLight& l, const glm::dvec3& towards_x) {
