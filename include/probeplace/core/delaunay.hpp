@@ -79,6 +79,30 @@ inline int log2_of(std::size_t power_of_two) {
     return bits;
 }
 
+/// The subset of std::vector's interface that the insertion loops use, for id lists, with
+/// push_back small enough to stay inline (GCC outlined std::vector::push_back there: one call
+/// per conflict tetrahedron, boundary face and new tetrahedron).
+class IdList {
+public:
+    void clear() { size_ = 0; }
+    bool empty() const { return size_ == 0; }
+    std::size_t size() const { return size_; }
+    void push_back(std::uint32_t x) {
+        if (size_ == data_.size()) grow();
+        data_[size_++] = x;
+    }
+    void pop_back() { --size_; }
+    std::uint32_t back() const { return data_[size_ - 1]; }
+    std::uint32_t front() const { return data_[0]; }
+    const std::uint32_t* begin() const { return data_.data(); }
+    const std::uint32_t* end() const { return data_.data() + size_; }
+
+private:
+    void grow() { data_.resize(data_.size() * 2 + 64); }
+    std::vector<std::uint32_t> data_;
+    std::size_t size_ = 0;
+};
+
 /// The tetrahedral mesh with incremental Bowyer-Watson insertion; shared by the main
 /// triangulation and by the scratch meshes of trial removal. Vertex ids index `xyz`.
 class TetMesh {
@@ -91,7 +115,7 @@ public:
     const double* xyz = nullptr;
     std::vector<Tet> tets;
     std::vector<std::uint8_t> dead;
-    std::vector<std::uint32_t> free_list;
+    IdList free_list;
     std::uint32_t last = 0;  // a live tetrahedron near the latest change, used as walk hint
 
     void clear(const double* coordinates) {
@@ -242,11 +266,13 @@ public:
             CacheEntry& entry = cache_[h & (kCacheSize - 1)];
             if (!(entry.sign != kUnset && std::equal(ids, ids + 5, entry.ids))) {
                 std::copy(ids, ids + 5, entry.ids);
-                entry.sign = static_cast<std::int8_t>(insphere_exact(p(ids[0]), p(ids[1]), p(ids[2]), p(ids[3]), p(ids[4])));
+                int exact = insphere_exact(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q);
+                if (exact == 0) exact = insphere_perturbation(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q);
+                entry.sign = static_cast<std::int8_t>(parity ? -exact : exact);
             }
-            s = parity ? -entry.sign : entry.sign;
+            return parity ? -entry.sign : entry.sign;
         }
-        return s != 0 ? s : insphere_perturbation(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q);
+        return s;
     }
 
     /// Inserts vertex `id`; returns kNone on success or the id of an existing vertex at the same
@@ -314,10 +340,7 @@ public:
             const int i = static_cast<int>(ci & 3u);
             for (int j = 0; j < 4; ++j) {
                 if (j == i) continue;
-                std::uint32_t e[2];
-                int m = 0;
-                for (int k = 0; k < 4; ++k)
-                    if (k != i && k != j) e[m++] = tets[t].v[k];
+                const std::uint32_t e[2] = {tets[t].v[kOther[i][j][0]], tets[t].v[kOther[i][j][1]]};
                 const std::uint64_t key = (static_cast<std::uint64_t>(std::min(e[0], e[1])) << 32) |
                                           std::max(e[0], e[1]);
                 // Fibonacci hashing: one multiply, the top bits (the table is tiny and hot).
@@ -377,6 +400,11 @@ public:
     }
 
 private:
+    // kOther[i][j]: the two vertex slots other than i and j (i != j).
+    static constexpr int kOther[4][4][2] = {{{0, 0}, {2, 3}, {1, 3}, {1, 2}},
+                                            {{2, 3}, {0, 0}, {0, 3}, {0, 2}},
+                                            {{1, 3}, {0, 3}, {0, 0}, {0, 1}},
+                                            {{1, 2}, {0, 2}, {0, 1}, {0, 0}}};
     struct CacheEntry {
         std::uint32_t ids[5] = {0, 0, 0, 0, 0};
         std::int8_t sign = 2;
@@ -389,7 +417,7 @@ private:
     static constexpr std::uint64_t kTombKey = ~0ull - 1;
     std::vector<std::uint32_t> visit_;
     std::uint32_t stamp_ = 0;
-    std::vector<std::uint32_t> stack_, conflict_, boundary_, created_;
+    IdList stack_, conflict_, boundary_, created_;
     std::vector<std::uint64_t> edge_keys_;
     std::vector<std::uint32_t> edge_values_;
 };
@@ -430,6 +458,10 @@ public:
         std::vector<std::uint32_t> face_values, face_stamps;
         std::uint32_t stamp = 0;  // face_stamps[h] != stamp marks an empty slot (no clearing)
         std::vector<std::uint32_t> boundary;  // per scratch tet face: external neighbour + 1, or 0
+        /// Per star tetrahedron (Removal::star order): the hole tetrahedron of the scratch mesh
+        /// behind its face opposite the vertex; a walk hint for the points that were inside it.
+        std::vector<std::uint32_t> star_hole;
+        std::vector<std::uint32_t> face_star;  // per face slot: index of its star tetrahedron
         // Stamped marks over the main mesh's tetrahedra and vertices (star and link gathering
         // in time linear in the star's size).
         std::vector<std::uint32_t> tet_mark, vertex_mark;
@@ -598,6 +630,7 @@ public:
         if (ws.face_stamps.size() < capacity || ++ws.stamp == 0) {
             ws.face_keys.assign(capacity * 2, 0);
             ws.face_values.assign(capacity, 0);
+            ws.face_star.assign(capacity, 0);
             ws.face_stamps.assign(capacity, 0);
             ws.stamp = 1;
         }
@@ -616,8 +649,8 @@ public:
                 h = (h + 1) & mask;
             return h;
         };
-        for (const std::uint32_t t : out.star) {
-            const Tet& tt = mesh_.tets[t];
+        for (std::uint32_t k = 0; k < faces; ++k) {
+            const Tet& tt = mesh_.tets[out.star[k]];
             int i = 0;
             while (tt.v[i] != v) ++i;
             const auto key = key_of(tt.v[detail::kFace[i][0]], tt.v[detail::kFace[i][1]],
@@ -627,7 +660,9 @@ public:
             ws.face_keys[2 * h + 1] = key[1];
             ws.face_stamps[h] = ws.stamp;
             ws.face_values[h] = tt.n[i] + 1;  // the outer neighbour, + 1
+            ws.face_star[h] = k;
         }
+        ws.star_hole.assign(faces, kNone);
         ws.boundary.assign(scratch * 4, 0);
         ws.local_of.assign(scratch, kNone);
         ws.stack.clear();
@@ -641,7 +676,9 @@ public:
             const auto key = key_of(st.v[detail::kFace[j][0]], st.v[detail::kFace[j][1]],
                                     st.v[detail::kFace[j][2]]);
             const std::size_t h = slot_of(key);
-            return ws.face_stamps[h] == ws.stamp ? ws.face_values[h] : 0u;
+            if (ws.face_stamps[h] != ws.stamp) return 0u;
+            ws.star_hole[ws.face_star[h]] = s;
+            return ws.face_values[h];
         };
         for (std::uint32_t s = 0; s < scratch && ws.stack.empty(); ++s) {
             if (m.dead[s]) continue;

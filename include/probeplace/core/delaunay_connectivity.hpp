@@ -73,8 +73,7 @@ public:
     void attach_points(const Vec3* points, std::size_t count) {
         points_ = count;
         xyz_.resize(3 * count);
-        next_.assign(count, kNone);
-        clamped_.assign(count, 0);
+        node_.assign(count, Node{});
         face_.assign(count, {kNone, kNone, kNone});
         probes_.assign(4 * count, kNone);
         weights_.assign(4 * count, 0.0f);
@@ -107,13 +106,13 @@ public:
     }
     const std::uint32_t* influence_probes(std::size_t e) const { return probes_.data() + 4 * e; }
     const float* influence_weights(std::size_t e) const { return weights_.data() + 4 * e; }
-    bool is_clamped(std::size_t e) const { return clamped_[e] != 0; }
+    bool is_clamped(std::size_t e) const { return node_[e].clamped != 0; }
     const DelaunayTriangulation& triangulation() const { return triangulation_; }
 
     /// The EPs currently inside tetrahedron t.
     template <class F>
     void for_each_point_in(std::uint32_t t, F&& f) const {
-        for (std::uint32_t e = t < head_.size() ? head_[t] : kNone; e != kNone; e = next_[e]) f(e);
+        for (std::uint32_t e = t < head_.size() ? head_[t] : kNone; e != kNone; e = node_[e].next) f(e);
     }
 
     /// Computes the removal of `probe` and the new weights of every EP in its star, without
@@ -134,16 +133,18 @@ public:
         ws.hull_candidates.clear();
         for (const std::uint32_t s : hole)
             if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) ws.hull_candidates.push_back(s);
-        std::uint32_t hint = hole.front();
         const auto in_hole = [&](std::uint32_t s) { return local_of[s] != kNone; };
-        for (const std::uint32_t t : trial.removal.star) {
-            for (std::uint32_t e = head_[t]; e != kNone; e = next_[e]) {
+        const std::vector<std::uint32_t>& star = trial.removal.star;
+        for (std::size_t k = 0; k < star.size(); ++k) {
+            // The EPs of a star tetrahedron start their walks in the hole tetrahedron behind
+            // its outer face (they were between that face and the removed probe).
+            const std::uint32_t hint = ws.triangulation.star_hole[k];
+            for (std::uint32_t e = head_[star[k]]; e != kNone; e = node_[e].next) {
                 const double* q = xyz_.data() + 3 * std::size_t(e);
                 Location loc;
                 std::array<std::uint32_t, 3> face{kNone, kNone, kNone};
-                if (!clamped_[e]) {
+                if (!node_[e].clamped) {
                     loc = triangulation_.locate_in(m, q, m.walk(q, hint), in_hole);
-                    hint = loc.tet;
                 } else if (face_[e][0] != probe && face_[e][1] != probe && face_[e][2] != probe) {
                     // The hull face stays; only the tetrahedron behind it is new.
                     loc.clamped = true;
@@ -191,9 +192,9 @@ public:
         for (std::size_t i = 0; i < trial.points.size(); ++i) {
             const std::uint32_t e = trial.points[i];
             const std::uint32_t t = new_tets_[trial.local_tet[i]];
-            next_[e] = head_[t];
+            node_[e].next = head_[t];
             head_[t] = e;
-            clamped_[e] = trial.clamped[i];
+            node_[e].clamped = trial.clamped[i];
             face_[e] = trial.new_faces[i];
             for (int j = 0; j < 4; ++j) {
                 probes_[4 * e + j] = trial.new_probes[4 * i + j];
@@ -204,9 +205,9 @@ public:
 
 private:
     void store(std::uint32_t e, const Location& loc, std::uint32_t t) {
-        next_[e] = head_[t];
+        node_[e].next = head_[t];
         head_[t] = e;
-        clamped_[e] = loc.clamped ? 1 : 0;
+        node_[e].clamped = loc.clamped ? 1 : 0;
         for (int j = 0; j < 4; ++j) {
             probes_[4 * e + j] = loc.vertices[j];
             weights_[4 * e + j] = static_cast<float>(loc.weights[j]);
@@ -228,8 +229,15 @@ private:
     DelaunayTriangulation triangulation_;
     std::size_t points_ = 0;
     std::vector<double> xyz_;
-    std::vector<std::uint32_t> head_, next_;
-    std::vector<std::uint8_t> clamped_;
+    std::vector<std::uint32_t> head_;
+    /// Per EP: the next EP in the same tetrahedron's list, and whether it is clamped onto the
+    /// hull. Together because trials read both for every EP of a star, right after a commit
+    /// rewrote them (one cache line to fetch from the committing core instead of two).
+    struct Node {
+        std::uint32_t next = kNone;
+        std::uint32_t clamped = 0;
+    };
+    std::vector<Node> node_;
     std::vector<std::array<std::uint32_t, 3>> face_;
     std::vector<std::uint32_t> probes_;
     std::vector<float> weights_;
