@@ -17,14 +17,18 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <functional>
 #include <limits>
+#include <memory>
 #include <queue>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "probeplace/core/encodings.hpp"
 #include "probeplace/core/error.hpp"
+#include "probeplace/core/geometry.hpp"
 #include "probeplace/core/metric.hpp"
 #include "probeplace/core/parallel.hpp"
 
@@ -185,7 +189,16 @@ public:
             return record;
         }
         ThreadPool pool(settings.threads);
-        workers_.resize(pool.size());
+        // One heap block per worker, on cache lines of its own: a worker writes its scratch
+        // headers constantly, and sharing a line with the other worker's data (or the caller's)
+        // made the main thread's trials a third slower on two cores.
+        workers_.clear();
+        for (unsigned w = 0; w < pool.size(); ++w) workers_.push_back(std::make_unique<Worker>());
+        {
+            std::size_t size = 1024;  // about two slots per EP, at most 2^22 (~200 MB at 4 probes)
+            while (size < 2 * c_.point_count() && size < (std::size_t(1) << 22)) size <<= 1;
+            memo_.assign(size, MemoEntry{});
+        }
         stamp_.assign(n, 0);
         dirty_.assign(n, 0);
         cost_.assign(n, std::numeric_limits<double>::infinity());
@@ -208,7 +221,7 @@ public:
             if (top.stamp != stamp_[top.probe] || !c_.is_live(top.probe)) continue;
             if (dirty_[top.probe]) {
                 dirty_[top.probe] = 0;
-                cost_[top.probe] = cost_of(top.probe, workers_[0].workspace, main_slot_);
+                cost_[top.probe] = cost_of(top.probe, workers_[0]->workspace, main_slot_);
                 ++record.cost_evaluations;
                 ++stamp_[top.probe];
                 if (std::isfinite(cost_[top.probe])) heap.push({cost_[top.probe], top.probe, stamp_[top.probe]});
@@ -220,7 +233,7 @@ public:
             double cost = slot ? slot->cost : 0.0;
             if (!slot) {
                 slot = &main_slot_;
-                cost = cost_of(top.probe, workers_[0].workspace, *slot);
+                cost = cost_of(top.probe, workers_[0]->workspace, *slot);
                 ++record.cost_evaluations;
             }
             if (!std::isfinite(cost)) continue;
@@ -294,15 +307,39 @@ private:
 
     /// The slot holding p's trial of the current state, or null.
     Slot* current_slot(std::uint32_t p) {
-        for (Worker& w : workers_)
-            if (w.has_best && w.best.probe == p && w.best.epoch == epoch_) return &w.best;
+        for (const auto& w : workers_)
+            if (w->has_best && w->best.probe == p && w->best.epoch == epoch_) return &w->best;
         if (main_slot_.probe == p && main_slot_.epoch == epoch_) return &main_slot_;
         return nullptr;
     }
 
+    /// One memo entry: an EP, its interpolation (probe ids and weights, bit for bit) and the
+    /// EP's error under it.
+    struct MemoEntry {
+        std::uint32_t point = 0xFFFFFFFFu;
+        std::uint32_t probes[C::kInfluences];
+        float weights[C::kInfluences];
+        double error = 0.0;
+        bool matches(std::uint32_t e, const std::uint32_t* ids, const float* w) const {
+            return point == e && std::memcmp(probes, ids, sizeof probes) == 0 &&
+                   std::memcmp(weights, w, sizeof weights) == 0;
+        }
+    };
+    std::size_t memo_slot(std::uint32_t e, const std::uint32_t* ids, const float* w) const {
+        std::uint64_t h = detail::splitmix64(e);
+        for (int j = 0; j < C::kInfluences; ++j) {
+            std::uint32_t bits;
+            std::memcpy(&bits, &w[j], sizeof bits);
+            h = detail::splitmix64(h ^ ((static_cast<std::uint64_t>(ids[j]) << 32) | bits));
+        }
+        return static_cast<std::size_t>(h & (memo_.size() - 1));
+    }
+
     /// Change of the global error sum if p were removed (+inf when it cannot be); the trial and
-    /// the new per-EP errors are left in s.
-    double cost_of(std::uint32_t p, typename C::Workspace& ws, Slot& s) const {
+    /// the new per-EP errors are left in s. New memo entries go to `pending` when given (a
+    /// worker in a batch, while the memo is shared and read-only), else straight to the memo.
+    double cost_of(std::uint32_t p, typename C::Workspace& ws, Slot& s,
+                   std::vector<MemoEntry>* pending = nullptr) {
         s.probe = p;
         s.epoch = epoch_;
         s.cost = std::numeric_limits<double>::infinity();
@@ -312,8 +349,22 @@ private:
         Coefficients c;
         for (std::size_t i = 0; i < s.trial.affected_count(); ++i) {
             const std::uint32_t e = s.trial.point(i);
-            detail::blend_influences<E, C>(probes_, s.trial.probes(i), s.trial.weights(i), c);
-            s.errors[i] = metric_.point_error(e, c);
+            const std::uint32_t* ids = s.trial.probes(i);
+            const float* w = s.trial.weights(i);
+            const std::size_t slot = memo_slot(e, ids, w);
+            if (memo_[slot].matches(e, ids, w)) {
+                s.errors[i] = memo_[slot].error;
+            } else {
+                detail::blend_influences<E, C>(probes_, ids, w, c);
+                s.errors[i] = metric_.point_error(e, c);
+                MemoEntry entry;
+                entry.point = e;
+                std::memcpy(entry.probes, ids, sizeof entry.probes);
+                std::memcpy(entry.weights, w, sizeof entry.weights);
+                entry.error = s.errors[i];
+                if (pending) pending->push_back(entry);
+                else memo_[slot] = entry;
+            }
             delta.add(s.errors[i] - point_error_[e]);
         }
         s.cost = delta.value();
@@ -322,17 +373,24 @@ private:
 
     /// Costs of `probes` in parallel; each worker keeps the trial of its best (cost, probe).
     void compute_batch(ThreadPool& pool, const std::vector<std::uint32_t>& probes) {
-        for (Worker& w : workers_) w.has_best = false;
+        for (const auto& w : workers_) w->has_best = false;
         pool.run(probes.size(), [&](std::size_t i, unsigned worker) {
-            Worker& w = workers_[worker];
-            const double cost = cost_of(probes[i], w.workspace, w.work);
-            cost_[probes[i]] = cost;
+            Worker& w = *workers_[worker];
+            const double cost = cost_of(probes[i], w.workspace, w.work, &w.pending);
+            w.costs.push_back({probes[i], cost});  // applied below: no line shared while running
             if (std::isfinite(cost) &&
                 (!w.has_best || precedes(cost, probes[i], w.best.cost, w.best.probe))) {
                 std::swap(w.work, w.best);
                 w.has_best = true;
             }
         });
+        for (const auto& w : workers_) {
+            for (const auto& pc : w->costs) cost_[pc.first] = pc.second;
+            w->costs.clear();
+            for (const MemoEntry& entry : w->pending)
+                memo_[memo_slot(entry.point, entry.probes, entry.weights)] = entry;
+            w->pending.clear();
+        }
     }
 
     C& c_;
@@ -341,13 +399,22 @@ private:
     std::vector<std::uint8_t> pinned_, dirty_;
     std::vector<std::uint32_t> stamp_, refresh_;
     std::vector<double> cost_, point_error_;
-    struct Worker {
+    struct alignas(64) Worker {
         typename C::Workspace workspace;
         Slot work, best;  // best: the lowest (cost, probe) of the latest batch on this worker
         bool has_best = false;
+        std::vector<MemoEntry> pending;  // new memo entries of the current batch
+        std::vector<std::pair<std::uint32_t, double>> costs;  // (probe, cost) of the batch
     };
-    std::vector<Worker> workers_;
+    std::vector<std::unique_ptr<Worker>> workers_;
     Slot main_slot_;  // serial trials (lazy mode, fallbacks)
+    /// Memo of point errors keyed by EP and interpolation, direct-mapped. A probe's cost is
+    /// recomputed after every removal next to it, and most of its EPs then get the same new
+    /// interpolation as in its previous trial (61% of the evaluations on the office case), so
+    /// the blend and the metric's samples are skipped for them. The error is a pure function
+    /// of the key, so hits never change a result. Read concurrently during a batch; written
+    /// only between batches.
+    std::vector<MemoEntry> memo_;
     std::uint64_t epoch_ = 0;
     detail::CompensatedSum sum_;
     std::size_t live_ = 0;
