@@ -1,8 +1,11 @@
 // Exact predicates against 128-bit integer determinants, and the perturbation's contract.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include "probeplace/core/predicates.hpp"
 
@@ -124,6 +127,52 @@ TEST(Predicates, PerturbedInsphereIsNeverZeroAndConsistent) {
     }
     // (1,1,1) is lexicographically largest of the five: perturbed outward.
     EXPECT_EQ(insphere_perturbed(t[0], t[1], t[2], t[3], p[7]), -1);
+}
+
+// The triangulation caches one perturbed sign per set of five vertices (sorted ids) and reads
+// it back for any ordering through the permutation's parity. That is only right if, over every
+// ordering whose first four points form a positive tetrahedron, insphere_perturbed times the
+// parity of the ordering is one value: checked on every 5-subset of a 3x3x3 lattice (full of
+// cospherical and coplanar sets) with all 120 orderings each.
+TEST(Predicates, PerturbedInsphereTimesParityIsOneValuePerPointSet) {
+    std::vector<std::array<double, 3>> p;
+    for (int x = 0; x < 3; ++x)
+        for (int y = 0; y < 3; ++y)
+            for (int z = 0; z < 3; ++z) p.push_back({double(x), double(y), double(z)});
+    std::mt19937 rng(5);
+    std::uniform_int_distribution<int> pick(0, int(p.size()) - 1);
+    int sets = 0, cospherical = 0;
+    for (int trial = 0; trial < 3000; ++trial) {
+        int ids[5];
+        bool distinct = true;
+        for (int i = 0; i < 5; ++i) {
+            ids[i] = pick(rng);
+            for (int j = 0; j < i; ++j) distinct = distinct && ids[j] != ids[i];
+        }
+        if (!distinct) continue;
+        int perm[5] = {0, 1, 2, 3, 4};
+        int value = 0;
+        bool degenerate = false;
+        do {
+            const double* q[5];
+            for (int i = 0; i < 5; ++i) q[i] = p[ids[perm[i]]].data();
+            if (orient3d(q[0], q[1], q[2], q[3]) <= 0) continue;
+            int parity = 0;
+            for (int i = 0; i < 5; ++i)
+                for (int j = i + 1; j < 5; ++j) parity ^= perm[i] > perm[j] ? 1 : 0;
+            const int s = insphere_perturbed(q[0], q[1], q[2], q[3], q[4]);
+            ASSERT_NE(s, 0);
+            degenerate = degenerate || insphere(q[0], q[1], q[2], q[3], q[4]) == 0;
+            const int normalised = parity ? -s : s;
+            if (value == 0) value = normalised;
+            ASSERT_EQ(normalised, value) << "point set " << ids[0] << " " << ids[1] << " " << ids[2]
+                                         << " " << ids[3] << " " << ids[4];
+        } while (std::next_permutation(perm, perm + 5));
+        if (value != 0) ++sets;
+        if (degenerate) ++cospherical;
+    }
+    EXPECT_GT(sets, 1000);
+    EXPECT_GT(cospherical, 100);  // the perturbation decided many of them
 }
 
 #if defined(PROBEPLACE_HAS_INT128)

@@ -350,24 +350,33 @@ inline int orient3d(const double* a, const double* b, const double* c, const dou
 inline bool insphere_filter(const double* a, const double* b, const double* c, const double* d,
                             const double* e, int& sign) {
     using namespace detail;
-    double p[4][3];
-    const double* in[4] = {a, b, c, d};
-    for (int i = 0; i < 4; ++i)
-        for (int k = 0; k < 3; ++k) p[i][k] = in[i][k] - e[k];
-    double lift[4], perm3[4];
-    for (int i = 0; i < 4; ++i) lift[i] = p[i][0] * p[i][0] + p[i][1] * p[i][1] + p[i][2] * p[i][2];
-    auto permanent3 = [&](int i, int j, int k) {
-        const double* P = p[i]; const double* Q = p[j]; const double* R = p[k];
-        return std::fabs(P[0]) * (std::fabs(Q[1] * R[2]) + std::fabs(Q[2] * R[1])) +
-               std::fabs(P[1]) * (std::fabs(Q[0] * R[2]) + std::fabs(Q[2] * R[0])) +
-               std::fabs(P[2]) * (std::fabs(Q[0] * R[1]) + std::fabs(Q[1] * R[0]));
-    };
-    perm3[0] = permanent3(1, 2, 3); perm3[1] = permanent3(0, 2, 3);
-    perm3[2] = permanent3(0, 1, 3); perm3[3] = permanent3(0, 1, 2);
-    const double det = det4_lifted(p[0], p[1], p[2], p[3]);
-    const double permanent = lift[0] * perm3[0] + lift[1] * perm3[1] + lift[2] * perm3[2] +
-                             lift[3] * perm3[3];
-    // det4_lifted is positive for e outside a positive tetrahedron in our orientation.
+    // Shewchuk's evaluation order (the one kInsphereBound is derived for): the six 2x2 minors
+    // of the x and y columns, shared by the four 3x3 determinants and by the permanent.
+    const double ax = a[0] - e[0], ay = a[1] - e[1], az = a[2] - e[2];
+    const double bx = b[0] - e[0], by = b[1] - e[1], bz = b[2] - e[2];
+    const double cx = c[0] - e[0], cy = c[1] - e[1], cz = c[2] - e[2];
+    const double dx = d[0] - e[0], dy = d[1] - e[1], dz = d[2] - e[2];
+    const double axby = ax * by, bxay = bx * ay, bxcy = bx * cy, cxby = cx * by;
+    const double cxdy = cx * dy, dxcy = dx * cy, dxay = dx * ay, axdy = ax * dy;
+    const double axcy = ax * cy, cxay = cx * ay, bxdy = bx * dy, dxby = dx * by;
+    const double ab = axby - bxay, bc = bxcy - cxby, cd = cxdy - dxcy, da = dxay - axdy;
+    const double ac = axcy - cxay, bd = bxdy - dxby;
+    const double abc = az * bc - bz * ac + cz * ab;  // det[a; b; c]
+    const double bcd = bz * cd - cz * bd + dz * bc;  // det[b; c; d]
+    const double cda = cz * da + dz * ac + az * cd;  // det[c; d; a]
+    const double dab = dz * ab + az * bd + bz * da;  // det[d; a; b]
+    const double alift = ax * ax + ay * ay + az * az, blift = bx * bx + by * by + bz * bz;
+    const double clift = cx * cx + cy * cy + cz * cz, dlift = dx * dx + dy * dy + dz * dz;
+    const double det = (dlift * abc - clift * dab) + (blift * cda - alift * bcd);
+    const double fab = std::fabs(axby) + std::fabs(bxay), fbc = std::fabs(bxcy) + std::fabs(cxby);
+    const double fcd = std::fabs(cxdy) + std::fabs(dxcy), fda = std::fabs(dxay) + std::fabs(axdy);
+    const double fac = std::fabs(axcy) + std::fabs(cxay), fbd = std::fabs(bxdy) + std::fabs(dxby);
+    const double faz = std::fabs(az), fbz = std::fabs(bz), fcz = std::fabs(cz), fdz = std::fabs(dz);
+    const double permanent = (fcd * fbz + fbd * fcz + fbc * fdz) * alift +
+                             (fda * fcz + fac * fdz + fcd * faz) * blift +
+                             (fab * fdz + fbd * faz + fda * fbz) * clift +
+                             (fbc * faz + fac * fbz + fab * fcz) * dlift;
+    // det is positive for e outside a positive tetrahedron in our orientation.
     if (std::fabs(det) > kInsphereBound * permanent) {
         sign = -sign_of(det);
         return true;
