@@ -120,13 +120,20 @@ public:
     bool trial_removal(std::uint32_t probe, Workspace& ws, Trial& trial) const {
         trial.probe = kNone;
         trial.points.clear();
-        trial.local_tet.clear();
-        trial.new_probes.clear();
-        trial.new_weights.clear();
-        trial.new_faces.clear();
-        trial.clamped.clear();
         if (!triangulation_.trial_removal(probe, ws.triangulation, trial.removal)) return false;
         trial.probe = probe;
+        const std::vector<std::uint32_t>& star = trial.removal.star;
+        // Sized once, then filled by index (push_back per field and EP was a tenth of a trial).
+        std::size_t affected = 0;
+        for (const std::uint32_t t : star)
+            for (std::uint32_t e = head_[t]; e != kNone; e = node_[e].next) ++affected;
+        trial.points.resize(affected);
+        trial.local_tet.resize(affected);
+        trial.clamped.resize(affected);
+        trial.new_faces.resize(affected);
+        trial.new_probes.resize(4 * affected);
+        trial.new_weights.resize(4 * affected);
+        std::size_t i = 0;
         const detail::TetMesh& m = ws.triangulation.mesh;
         const std::vector<std::uint32_t>& hole = ws.triangulation.ids;  // scratch ids, ascending
         const std::vector<std::uint32_t>& local_of = ws.triangulation.local_of;
@@ -134,7 +141,6 @@ public:
         for (const std::uint32_t s : hole)
             if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) ws.hull_candidates.push_back(s);
         const auto in_hole = [&](std::uint32_t s) { return local_of[s] != kNone; };
-        const std::vector<std::uint32_t>& star = trial.removal.star;
         for (std::size_t k = 0; k < star.size(); ++k) {
             // The EPs of a star tetrahedron start their walks in the hole tetrahedron behind
             // its outer face (they were between that face and the removed probe).
@@ -170,14 +176,15 @@ public:
                                                      ws.hull_candidates.size());
                     face = clamped_face(loc);
                 }
-                trial.points.push_back(e);
-                trial.local_tet.push_back(local_of[loc.tet]);
-                trial.clamped.push_back(loc.clamped ? 1 : 0);
-                trial.new_faces.push_back(face);
+                trial.points[i] = e;
+                trial.local_tet[i] = local_of[loc.tet];
+                trial.clamped[i] = loc.clamped ? 1 : 0;
+                trial.new_faces[i] = face;
                 for (int j = 0; j < 4; ++j) {
-                    trial.new_probes.push_back(loc.vertices[j]);
-                    trial.new_weights.push_back(static_cast<float>(loc.weights[j]));
+                    trial.new_probes[4 * i + j] = loc.vertices[j];
+                    trial.new_weights[4 * i + j] = static_cast<float>(loc.weights[j]);
                 }
+                ++i;
             }
         }
         return true;

@@ -195,9 +195,9 @@ public:
         workers_.clear();
         for (unsigned w = 0; w < pool.size(); ++w) workers_.push_back(std::make_unique<Worker>());
         {
-            std::size_t size = 1024;  // about two slots per EP, at most 2^22 (~200 MB at 4 probes)
-            while (size < 2 * c_.point_count() && size < (std::size_t(1) << 22)) size <<= 1;
-            memo_.assign(size, MemoEntry{});
+            std::size_t size = 1024;  // about two slots per EP, at most 2^21 (~100 MB at 4 probes)
+            while (size < 2 * c_.point_count() && size < (std::size_t(1) << 21)) size <<= 1;
+            for (const auto& w : workers_) w->memo.assign(size, MemoEntry{});
         }
         stamp_.assign(n, 0);
         dirty_.assign(n, 0);
@@ -221,7 +221,7 @@ public:
             if (top.stamp != stamp_[top.probe] || !c_.is_live(top.probe)) continue;
             if (dirty_[top.probe]) {
                 dirty_[top.probe] = 0;
-                cost_[top.probe] = cost_of(top.probe, workers_[0]->workspace, main_slot_);
+                cost_[top.probe] = cost_of(top.probe, *workers_[0], main_slot_);
                 ++record.cost_evaluations;
                 ++stamp_[top.probe];
                 if (std::isfinite(cost_[top.probe])) heap.push({cost_[top.probe], top.probe, stamp_[top.probe]});
@@ -233,7 +233,7 @@ public:
             double cost = slot ? slot->cost : 0.0;
             if (!slot) {
                 slot = &main_slot_;
-                cost = cost_of(top.probe, workers_[0]->workspace, *slot);
+                cost = cost_of(top.probe, *workers_[0], *slot);
                 ++record.cost_evaluations;
             }
             if (!std::isfinite(cost)) continue;
@@ -305,6 +305,8 @@ private:
         std::uint64_t epoch = 0;
     };
 
+    struct Worker;
+
     /// The slot holding p's trial of the current state, or null.
     Slot* current_slot(std::uint32_t p) {
         for (const auto& w : workers_)
@@ -325,21 +327,22 @@ private:
                    std::memcmp(weights, w, sizeof weights) == 0;
         }
     };
-    std::size_t memo_slot(std::uint32_t e, const std::uint32_t* ids, const float* w) const {
+    static std::size_t memo_slot(const std::vector<MemoEntry>& memo, std::uint32_t e,
+                                 const std::uint32_t* ids, const float* w) {
         std::uint64_t h = detail::splitmix64(e);
         for (int j = 0; j < C::kInfluences; ++j) {
             std::uint32_t bits;
             std::memcpy(&bits, &w[j], sizeof bits);
             h = detail::splitmix64(h ^ ((static_cast<std::uint64_t>(ids[j]) << 32) | bits));
         }
-        return static_cast<std::size_t>(h & (memo_.size() - 1));
+        return static_cast<std::size_t>(h & (memo.size() - 1));
     }
 
     /// Change of the global error sum if p were removed (+inf when it cannot be); the trial and
-    /// the new per-EP errors are left in s. New memo entries go to `pending` when given (a
-    /// worker in a batch, while the memo is shared and read-only), else straight to the memo.
-    double cost_of(std::uint32_t p, typename C::Workspace& ws, Slot& s,
-                   std::vector<MemoEntry>* pending = nullptr) {
+    /// the new per-EP errors are left in s. Uses worker w's workspace and memo.
+    double cost_of(std::uint32_t p, Worker& worker, Slot& s) const {
+        typename C::Workspace& ws = worker.workspace;
+        std::vector<MemoEntry>& memo = worker.memo;
         s.probe = p;
         s.epoch = epoch_;
         s.cost = std::numeric_limits<double>::infinity();
@@ -350,20 +353,19 @@ private:
         for (std::size_t i = 0; i < s.trial.affected_count(); ++i) {
             const std::uint32_t e = s.trial.point(i);
             const std::uint32_t* ids = s.trial.probes(i);
-            const float* w = s.trial.weights(i);
-            const std::size_t slot = memo_slot(e, ids, w);
-            if (memo_[slot].matches(e, ids, w)) {
-                s.errors[i] = memo_[slot].error;
+            const float* weights = s.trial.weights(i);
+            const std::size_t slot = memo_slot(memo, e, ids, weights);
+            if (memo[slot].matches(e, ids, weights)) {
+                s.errors[i] = memo[slot].error;
             } else {
-                detail::blend_influences<E, C>(probes_, ids, w, c);
+                detail::blend_influences<E, C>(probes_, ids, weights, c);
                 s.errors[i] = metric_.point_error(e, c);
                 MemoEntry entry;
                 entry.point = e;
                 std::memcpy(entry.probes, ids, sizeof entry.probes);
-                std::memcpy(entry.weights, w, sizeof entry.weights);
+                std::memcpy(entry.weights, weights, sizeof entry.weights);
                 entry.error = s.errors[i];
-                if (pending) pending->push_back(entry);
-                else memo_[slot] = entry;
+                memo[slot] = entry;
             }
             delta.add(s.errors[i] - point_error_[e]);
         }
@@ -376,7 +378,7 @@ private:
         for (const auto& w : workers_) w->has_best = false;
         pool.run(probes.size(), [&](std::size_t i, unsigned worker) {
             Worker& w = *workers_[worker];
-            const double cost = cost_of(probes[i], w.workspace, w.work, &w.pending);
+            const double cost = cost_of(probes[i], w, w.work);
             w.costs.push_back({probes[i], cost});  // applied below: no line shared while running
             if (std::isfinite(cost) &&
                 (!w.has_best || precedes(cost, probes[i], w.best.cost, w.best.probe))) {
@@ -387,9 +389,6 @@ private:
         for (const auto& w : workers_) {
             for (const auto& pc : w->costs) cost_[pc.first] = pc.second;
             w->costs.clear();
-            for (const MemoEntry& entry : w->pending)
-                memo_[memo_slot(entry.point, entry.probes, entry.weights)] = entry;
-            w->pending.clear();
         }
     }
 
@@ -403,18 +402,18 @@ private:
         typename C::Workspace workspace;
         Slot work, best;  // best: the lowest (cost, probe) of the latest batch on this worker
         bool has_best = false;
-        std::vector<MemoEntry> pending;  // new memo entries of the current batch
+        /// Memo of point errors keyed by EP and interpolation, direct-mapped. A probe's cost is
+        /// recomputed after every removal next to it, and most of its EPs then get the same new
+        /// interpolation as in its previous trial (61% of the evaluations on the office case),
+        /// so the blend and the metric's samples are skipped for them. The error is a pure
+        /// function of the key, so hits never change a result. One per worker: a shared one
+        /// (read in batches, written between them) made two threads slower than none, its
+        /// lines moving between the cores.
+        std::vector<MemoEntry> memo;
         std::vector<std::pair<std::uint32_t, double>> costs;  // (probe, cost) of the batch
     };
     std::vector<std::unique_ptr<Worker>> workers_;
     Slot main_slot_;  // serial trials (lazy mode, fallbacks)
-    /// Memo of point errors keyed by EP and interpolation, direct-mapped. A probe's cost is
-    /// recomputed after every removal next to it, and most of its EPs then get the same new
-    /// interpolation as in its previous trial (61% of the evaluations on the office case), so
-    /// the blend and the metric's samples are skipped for them. The error is a pure function
-    /// of the key, so hits never change a result. Read concurrently during a batch; written
-    /// only between batches.
-    std::vector<MemoEntry> memo_;
     std::uint64_t epoch_ = 0;
     detail::CompensatedSum sum_;
     std::size_t live_ = 0;
