@@ -137,9 +137,14 @@ TEST(Delaunay, ExtremePointsAreTheHullPolytopesVerticesByBruteForce) {
     sets.push_back({{2, 0, 0}, {-2, 0, 0}, {0, 2, 0}, {0, -2, 0}, {0, 0, 2}, {0, 0, -2},
                     {1, 1, 0}, {1, 0, 1}, {-1, -1, 0}, {0.5, 0.5, 1}, {0, 0, 0}, {0.25, 0.25, 0.25}});
     std::size_t extremes = 0, flat_hull = 0;  // extreme, and on the hull but not extreme
+    // Default lattice: coplanarity in integer lattice units; a 2^-60 lattice puts coordinates
+    // beyond 2^40 units, where the exact predicates decide instead.
+    for (const double lattice : {0.0, std::ldexp(1.0, -60)})
     for (const auto& s : sets) {
         DelaunayTriangulation dt;
-        dt.build(s.data(), s.size());
+        DelaunayOptions options;
+        options.lattice = lattice;
+        dt.build(s.data(), s.size(), options);
         const auto p = snapped(dt);
         for (std::uint32_t v = 0; v < s.size(); ++v) {
             const bool expected = extreme_by_brute_force(p, v);
@@ -152,8 +157,8 @@ TEST(Delaunay, ExtremePointsAreTheHullPolytopesVerticesByBruteForce) {
         }
     }
     std::printf("%zu extreme, %zu non-extreme hull points\n", extremes, flat_hull);
-    EXPECT_GT(extremes, 40u);  // both kinds occur
-    EXPECT_GT(flat_hull, 40u);
+    EXPECT_GT(extremes, 80u);  // both kinds occur, in both lattices
+    EXPECT_GT(flat_hull, 80u);
 }
 
 TEST(Delaunay, RegularGridsAreValidAndFillTheBox) {
