@@ -194,11 +194,8 @@ public:
         // made the main thread's trials a third slower on two cores.
         workers_.clear();
         for (unsigned w = 0; w < pool.size(); ++w) workers_.push_back(std::make_unique<Worker>());
-        {
-            std::size_t size = 1024;  // about two slots per EP, at most 2^21 (~100 MB at 4 probes)
-            while (size < 2 * c_.point_count() && size < (std::size_t(1) << 21)) size <<= 1;
-            for (const auto& w : workers_) w->memo.assign(size, MemoEntry{});
-        }
+        memo_size_ = 1024;  // about two slots per EP, at most 2^21 (~100 MB at 4 probes)
+        while (memo_size_ < 2 * c_.point_count() && memo_size_ < (std::size_t(1) << 21)) memo_size_ <<= 1;
         stamp_.assign(n, 0);
         dirty_.assign(n, 0);
         cost_.assign(n, std::numeric_limits<double>::infinity());
@@ -343,6 +340,9 @@ private:
     double cost_of(std::uint32_t p, Worker& worker, Slot& s) const {
         typename C::Workspace& ws = worker.workspace;
         std::vector<MemoEntry>& memo = worker.memo;
+        // Allocated and cleared by the worker's own thread, on first use: its lines start out
+        // in that core's cache instead of the caller's.
+        if (memo.size() != memo_size_) memo.assign(memo_size_, MemoEntry{});
         s.probe = p;
         s.epoch = epoch_;
         s.cost = std::numeric_limits<double>::infinity();
@@ -414,6 +414,7 @@ private:
     };
     std::vector<std::unique_ptr<Worker>> workers_;
     Slot main_slot_;  // serial trials (lazy mode, fallbacks)
+    std::size_t memo_size_ = 0;
     std::uint64_t epoch_ = 0;
     detail::CompensatedSum sum_;
     std::size_t live_ = 0;
