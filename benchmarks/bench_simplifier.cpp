@@ -1,7 +1,8 @@
 // The simplifier. Run: probeplace_benchmarks --benchmark_filter=Simplify
 // Goals (issue 7):
 // - the prototype's office case (108 probes on 6x3x6, 128 EPs, chrominance, tolerance 3%):
-//   the prototype took 40.39 s; goal under 5 ms.
+//   the prototype took 40.39 s; goal under 5 ms. Simplify_Office/<directions>/<threads>/<kept
+//   pool>: directions 0 = averaged; kept pool 1 = workers from a pool kept across runs.
 // - queue against exhaustive, 500 probes / 2000 EPs down to 50%: goal ratio >= 1000.
 // - scale: 50x40x50 grid (1e5 probes), 2e5 EPs, SH3, Delaunay, down to 10%: goal under 30 s on
 //   2 cores; 1e6 probes / 2e6 EPs: under 5 minutes and 4 GB; time close to N log N.
@@ -81,6 +82,10 @@ void Simplify_Office(benchmark::State& state) {
     ms.directions = int(state.range(0));
     SimplifySettings ss;  // tolerance 3%
     ss.threads = unsigned(state.range(1));
+    // range(2) = 1: the workers come from a pool kept across runs, as an engine's job system
+    // or a tool running several simplifications would keep them; 0: each run starts its own.
+    ThreadPool pool(ss.threads);
+    if (state.range(2)) ss.pool = &pool;
     std::size_t kept = 0;
     double error = 0;
     for (auto _ : state) {
@@ -203,8 +208,11 @@ void smoke_Office(benchmark::State& state) {
 
 }  // namespace
 
-// Args: directions (0 = averaged), threads.
-BENCHMARK(Simplify_Office)->Args({32, 1})->Args({32, 2})->Args({0, 1})->Args({0, 2})->Unit(benchmark::kMillisecond);
+// Args: directions (0 = averaged), threads, kept pool.
+BENCHMARK(Simplify_Office)
+    ->Args({32, 1, 0})->Args({32, 2, 0})->Args({0, 1, 0})->Args({0, 2, 0})  // threads per run
+    ->Args({32, 2, 1})->Args({0, 2, 1})                                     // kept pool
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(Simplify_LazyVsEager)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(Simplify_QueueVsExhaustive)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(Simplify_Scale)

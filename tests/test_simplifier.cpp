@@ -248,14 +248,16 @@ TEST(Simplifier, SameResultForAnyThreadCount) {
     const Scene s = random_scene(31, 400, 1500);
     MetricSettings ms;
     ms.weights = MetricWeights::chrominance_preset();
+    ThreadPool kept(2);  // a caller's pool, used by two runs in a row
     for (const QueueMode mode : {QueueMode::eager, QueueMode::lazy}) {
         RemovalRecord first;
-        for (const unsigned threads : {1u, 2u, 3u}) {
+        for (const unsigned threads : {1u, 2u, 3u, 0u, 0u}) {  // 0: the kept pool
             SimplifySettings ss;
             ss.target_fraction = 0.25;
             ss.tolerance_percent = -1;
             ss.mode = mode;
             ss.threads = threads;
+            if (threads == 0) ss.pool = &kept;
             Metric<SH2> metric(ms);
             const RemovalRecord r = run_queue<DelaunayConnectivity>(s, ms, ss, metric);
             if (threads == 1) {

@@ -54,6 +54,10 @@ struct SimplifySettings {
     double tolerance_percent = 3.0;   ///< never exceed this global error (< 0: no tolerance)
     QueueMode mode = QueueMode::eager;
     unsigned threads = 1;             ///< workers for cost computations (std::thread)
+    /// Workers to use instead of starting `threads` new ones, e.g. a pool an engine or tool
+    /// keeps across runs (starting and joining threads costs ~60 us per run). Not shared with
+    /// a concurrent run.
+    ThreadPool* pool = nullptr;
     /// Called after each removal with (removed so far, probes left, error %). Return false to
     /// cancel; the record then ends with StopReason::cancelled and stays valid.
     std::function<bool(std::size_t, std::size_t, double)> progress;
@@ -188,7 +192,9 @@ public:
             record.stop = StopReason::tolerance;
             return record;
         }
-        ThreadPool pool(settings.threads);
+        std::unique_ptr<ThreadPool> own_pool;
+        if (!settings.pool) own_pool = std::make_unique<ThreadPool>(settings.threads);
+        ThreadPool& pool = settings.pool ? *settings.pool : *own_pool;
         // One heap block per worker, on cache lines of its own: a worker writes its scratch
         // headers constantly, and sharing a line with the other worker's data (or the caller's)
         // made the main thread's trials a third slower on two cores.
