@@ -224,6 +224,16 @@ TEST(Delaunay, RejectsDuplicatesAndFlatSets) {
     EXPECT_THROW(dt.build(flat.data(), flat.size()), InputError);
     const std::vector<glm::dvec3> three = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
     EXPECT_THROW(dt.build(three.data(), three.size()), InputError);
+    // The snapping lattice must be a power of two (the exact stages divide by it exactly).
+    const auto cube = grid(3, 3, 3);
+    for (const double bad : {0.1, -0.25, 3.0}) {
+        DelaunayOptions o;
+        o.lattice = bad;
+        EXPECT_THROW(dt.build(cube.data(), cube.size(), o), InputError) << bad;
+    }
+    DelaunayOptions good;
+    good.lattice = std::ldexp(1.0, -20);
+    EXPECT_NO_THROW(dt.build(cube.data(), cube.size(), good));
 }
 
 TEST(Delaunay, RemovalSequencesStayDelaunayAndMatchAFreshBuild) {

@@ -215,6 +215,33 @@ TEST(Predicates, CommonIntegerUnitMatchesFrexpAndLdexp) {
     EXPECT_GT(converted, 2000);
 }
 
+TEST(Predicates, LatticeVersionsFallBackBeyondTheIntegerRange) {
+    // Lattice points whose differences reach 2^41 units and beyond (a query far outside the
+    // probes), degenerate and not: the lattice versions must agree with the generic ones.
+    std::mt19937_64 rng(8);
+    const double unit = std::ldexp(1.0, -40);
+    int beyond = 0;
+    for (int i = 0; i < 20000; ++i) {
+        const int bits = 38 + int(rng() % 10);  // up to 2^47 units
+        std::uniform_int_distribution<long> u(-(1L << bits), 1L << bits);
+        double d[5][3];
+        const bool flat = i % 2 == 0;  // five points on the plane z = const: orient3d is 0
+        for (auto& pt : d)
+            for (int k = 0; k < 3; ++k) pt[k] = static_cast<double>(u(rng)) * unit;
+        if (flat)
+            for (auto& pt : d) pt[2] = d[0][2];
+        double largest = 0;
+        for (const auto& pt : d)
+            for (int k = 0; k < 3; ++k) largest = std::max(largest, std::fabs(pt[k] - d[0][k]) / unit);
+        beyond += largest >= std::ldexp(1.0, 41) ? 1 : 0;
+        ASSERT_EQ(orient3d_lattice(d[0], d[1], d[2], d[3], 1.0 / unit), orient3d(d[0], d[1], d[2], d[3])) << i;
+        ASSERT_EQ(insphere_exact_lattice(d[0], d[1], d[2], d[3], d[4], 1.0 / unit),
+                  insphere_exact(d[0], d[1], d[2], d[3], d[4]))
+            << i;
+    }
+    EXPECT_GT(beyond, 5000);
+}
+
 TEST(Predicates, IntegerStageAgreesWithExpansionsAtFullLatticeRange) {
     // Differences up to 2^41 lattice units (the largest a DelaunayTriangulation produces), in
     // generic, exactly cospherical/coplanar (scaled small-integer configurations) and
@@ -244,6 +271,11 @@ TEST(Predicates, IntegerStageAgreesWithExpansionsAtFullLatticeRange) {
         const int orient = detail::det3(o[0], o[1], o[2]).sign();
         ASSERT_EQ(orient3d(d[0], d[1], d[2], d[3]), orient) << "case " << i;
         ASSERT_EQ(insphere_exact(d[0], d[1], d[2], d[3], d[4]), -detail::det4_lifted(f[0], f[1], f[2], f[3]).sign())
+            << "case " << i;
+        // The lattice versions (what DelaunayTriangulation calls) against the same oracles.
+        ASSERT_EQ(orient3d_lattice(d[0], d[1], d[2], d[3], 1.0 / unit), orient) << "case " << i;
+        ASSERT_EQ(insphere_exact_lattice(d[0], d[1], d[2], d[3], d[4], 1.0 / unit),
+                  -detail::det4_lifted(f[0], f[1], f[2], f[3]).sign())
             << "case " << i;
         int s = 0;
         exact_stage += insphere_filter(d[0], d[1], d[2], d[3], d[4], s) ? 0 : 1;

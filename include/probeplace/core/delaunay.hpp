@@ -113,13 +113,17 @@ public:
     };
 
     const double* xyz = nullptr;
+    /// 1 / lattice step when every coordinate (and every query) is on that lattice, else 0:
+    /// lets the exact stages skip their generic checks (orient3d_lattice).
+    double inverse_unit = 0.0;
     std::vector<Tet> tets;
     std::vector<std::uint8_t> dead;
     IdList free_list;
     std::uint32_t last = 0;  // a live tetrahedron near the latest change, used as walk hint
 
-    void clear(const double* coordinates) {
+    void clear(const double* coordinates, double lattice_inverse = 0.0) {
         xyz = coordinates;
+        inverse_unit = lattice_inverse;
         tets.clear();
         dead.clear();
         free_list.clear();
@@ -155,12 +159,13 @@ public:
 
     /// orient3d of face i of t against q (q on the positive side means "towards v_i").
     int face_orient(const Tet& t, int i, const double* q) const {
-        return orient3d(p(t.v[kFace[i][0]]), p(t.v[kFace[i][1]]), p(t.v[kFace[i][2]]), q);
+        return orient3d_lattice(p(t.v[kFace[i][0]]), p(t.v[kFace[i][1]]), p(t.v[kFace[i][2]]), q,
+                                inverse_unit);
     }
 
     /// Starts the mesh with the positive tetrahedron (a, b, c, d) and its four infinite ones.
     void init(std::uint32_t a, std::uint32_t b, std::uint32_t c, std::uint32_t d) {
-        if (orient3d(p(a), p(b), p(c), p(d)) < 0) std::swap(c, d);
+        if (orient3d_lattice(p(a), p(b), p(c), p(d), inverse_unit) < 0) std::swap(c, d);
         const std::uint32_t f = allocate();
         tets[f].v[0] = a; tets[f].v[1] = b; tets[f].v[2] = c; tets[f].v[3] = d;
         std::uint32_t made[5] = {f, 0, 0, 0, 0};
@@ -266,7 +271,7 @@ public:
             CacheEntry& entry = cache_[h & (kCacheSize - 1)];
             if (!(entry.sign != kUnset && std::equal(ids, ids + 5, entry.ids))) {
                 std::copy(ids, ids + 5, entry.ids);
-                int exact = insphere_exact(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q);
+                int exact = insphere_exact_lattice(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q, inverse_unit);
                 if (exact == 0) exact = insphere_perturbation(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q);
                 entry.sign = static_cast<std::int8_t>(parity ? -exact : exact);
             }
@@ -390,7 +395,7 @@ public:
         const std::uint32_t c = ids[c_index];
         for (std::size_t i = 2; i < count; ++i) {
             if (i == c_index) continue;
-            if (orient3d(pa, pb, p(c), p(ids[i])) != 0) {
+            if (orient3d_lattice(pa, pb, p(c), p(ids[i]), inverse_unit) != 0) {
                 init(a, b, c, ids[i]);
                 chosen[0] = a; chosen[1] = b; chosen[2] = c; chosen[3] = ids[i];
                 return true;
@@ -426,7 +431,7 @@ private:
 
 /// Options of DelaunayTriangulation::build.
 struct DelaunayOptions {
-    double lattice = 0.0;       ///< snapping step; 0 derives it from the points (see file comment)
+    double lattice = 0.0;       ///< snapping step, a power of two; 0 derives it from the points (see file comment)
     std::uint64_t seed = 0x5EEDu;  ///< BRIO round assignment (the result does not depend on it)
 };
 
@@ -486,6 +491,14 @@ public:
                 largest = std::max(largest, std::fabs(c[k]));
             }
         }
+        if (options.lattice != 0.0) {
+            int e = 0;
+            if (!(options.lattice > 0) || !std::isfinite(options.lattice) || std::frexp(options.lattice, &e) != 0.5)
+                throw InputError("DelaunayOptions::lattice must be a power of two (or 0 for automatic), got " +
+                                 std::to_string(options.lattice));
+        }
+        // A power of two: snapped coordinates are exact multiples of it and 1 / lattice_ is
+        // exact, which the exact stages and the extreme-point test rely on.
         lattice_ = options.lattice > 0 ? options.lattice : default_lattice(largest);
         xyz_.resize(3 * count);
         for (std::size_t i = 0; i < count; ++i) {
@@ -515,7 +528,7 @@ public:
         vertex_tet_.assign(count, kNone);
         live_count_ = count;
         generation_ = 0;
-        mesh_.clear(xyz_.data());
+        mesh_.clear(xyz_.data(), 1.0 / lattice_);
         if (count < 4)
             throw InputError("Delaunay connectivity needs at least 4 non-coplanar probes, got " +
                              std::to_string(count));
@@ -613,7 +626,7 @@ public:
         out.generation = generation_;
         gather_star_and_link(v, ws, out);
         detail::TetMesh& m = ws.mesh;
-        m.clear(xyz_.data());
+        m.clear(xyz_.data(), 1.0 / lattice_);
         std::uint32_t chosen[4];
         if (!m.init_from(out.link.data(), out.link.size(), chosen)) return false;
         for (const std::uint32_t id : out.link) {

@@ -305,10 +305,14 @@ inline int sign_of(double x) { return x > 0.0 ? 1 : (x < 0.0 ? -1 : 0); }
 
 }  // namespace detail
 
-/// Exact sign of det[b - a; c - a; d - a] (see the file comment).
-inline int orient3d(const double* a, const double* b, const double* c, const double* d) {
-    using namespace detail;
-    double u[3], v[3], w[3];
+namespace detail {
+/// Stage 1 of orient3d: true (and the sign) when the filter certifies it. d9 receives the
+/// differences b - a, c - a, d - a for the exact stages.
+inline bool orient3d_filter(const double* a, const double* b, const double* c, const double* d,
+                            double* d9, int& sign) {
+    double* u = d9;
+    double* v = d9 + 3;
+    double* w = d9 + 6;
     for (int k = 0; k < 3; ++k) { u[k] = b[k] - a[k]; v[k] = c[k] - a[k]; w[k] = d[k] - a[k]; }
     const double m0 = v[1] * w[2] - v[2] * w[1], m1 = v[0] * w[2] - v[2] * w[0],
                  m2 = v[0] * w[1] - v[1] * w[0];
@@ -317,7 +321,19 @@ inline int orient3d(const double* a, const double* b, const double* c, const dou
         std::fabs(u[0]) * (std::fabs(v[1] * w[2]) + std::fabs(v[2] * w[1])) +
         std::fabs(u[1]) * (std::fabs(v[0] * w[2]) + std::fabs(v[2] * w[0])) +
         std::fabs(u[2]) * (std::fabs(v[0] * w[1]) + std::fabs(v[1] * w[0]));
-    if (std::fabs(det) > kOrientBound * permanent) return sign_of(det);
+    if (std::fabs(det) > kOrientBound * permanent) {
+        sign = sign_of(det);
+        return true;
+    }
+    return false;
+}
+
+/// Stages 2 and 3 of orient3d, given the differences of stage 1.
+inline int orient3d_exact(const double* a, const double* b, const double* c, const double* d,
+                          const double* d9) {
+    const double* u = d9;
+    const double* v = d9 + 3;
+    const double* w = d9 + 6;
     bool exact = true;
     for (int k = 0; k < 3 && exact; ++k) {
         double x, t1, t2, t3;
@@ -328,7 +344,6 @@ inline int orient3d(const double* a, const double* b, const double* c, const dou
     }
     if (exact) {
 #if defined(PROBEPLACE_HAS_INT128)
-        const double d9[9] = {u[0], u[1], u[2], v[0], v[1], v[2], w[0], w[1], w[2]};
         std::int64_t k[9];
         if (to_common_integers(d9, 9, k)) return sign_of(det3_integer(k, k + 3, k + 6));
 #endif
@@ -343,6 +358,50 @@ inline int orient3d(const double* a, const double* b, const double* c, const dou
         dw[k] = dynamic_diff(d[k], a[k]);
     }
     return det3(du, dv, dw).sign();
+}
+
+#if defined(PROBEPLACE_HAS_INT128)
+/// Differences of points on one lattice (coordinates integer multiples of 1 / inverse_unit, a
+/// power of two) as integers in lattice units, when each is below 2^41 units. Such differences
+/// are exact in double (their true value is representable, so the subtraction returns it), and
+/// a true difference of 2^41 units or more rounds to at least that and is rejected.
+inline bool to_lattice_integers(const double* d, int n, double inverse_unit, std::int64_t* out) {
+    for (int i = 0; i < n; ++i) {
+        const double x = d[i] * inverse_unit;  // exact: a power of two
+        if (!(std::fabs(x) < 2199023255552.0)) return false;  // 2^41; also rejects NaN
+        out[i] = static_cast<std::int64_t>(x);
+    }
+    return true;
+}
+#endif
+}  // namespace detail
+
+/// Exact sign of det[b - a; c - a; d - a] (see the file comment).
+inline int orient3d(const double* a, const double* b, const double* c, const double* d) {
+    double d9[9];
+    int s = 0;
+    if (detail::orient3d_filter(a, b, c, d, d9, s)) return s;
+    return detail::orient3d_exact(a, b, c, d, d9);
+}
+
+/// orient3d for points on a lattice of step 1 / inverse_unit (a power of two; 0 = unknown, the
+/// generic stages): after the filter, differences below 2^41 units go straight to the integer
+/// determinant, skipping the generic stage's exactness checks and unit search. The caller
+/// guarantees that every coordinate is a multiple of the step (DelaunayTriangulation snaps all
+/// its points, queries included).
+inline int orient3d_lattice(const double* a, const double* b, const double* c, const double* d,
+                            double inverse_unit) {
+    double d9[9];
+    int s = 0;
+    if (detail::orient3d_filter(a, b, c, d, d9, s)) return s;
+#if defined(PROBEPLACE_HAS_INT128)
+    std::int64_t k[9];
+    if (inverse_unit > 0 && detail::to_lattice_integers(d9, 9, inverse_unit, k))
+        return detail::sign_of(detail::det3_integer(k, k + 3, k + 6));
+#else
+    (void)inverse_unit;
+#endif
+    return detail::orient3d_exact(a, b, c, d, d9);
 }
 
 /// Stage 1 of insphere alone: returns true and sets `sign` when the floating-point filter
@@ -384,6 +443,23 @@ inline bool insphere_filter(const double* a, const double* b, const double* c, c
     return false;
 }
 
+#if defined(PROBEPLACE_HAS_INT128)
+namespace detail {
+/// insphere's sign from the differences a - e .. d - e as integers below 2^41 in magnitude.
+inline int insphere_integer(const std::int64_t (&k)[4][3]) {
+    Int128 lift[4];
+    for (int i = 0; i < 4; ++i)
+        lift[i] = Int128(k[i][0]) * k[i][0] + Int128(k[i][1]) * k[i][1] + Int128(k[i][2]) * k[i][2];
+    // det4_lifted, term by term (below 2^211 in magnitude).
+    const Int256 det = (Int256::product(lift[1], det3_integer(k[0], k[2], k[3])) -
+                        Int256::product(lift[0], det3_integer(k[1], k[2], k[3]))) +
+                       (Int256::product(lift[3], det3_integer(k[0], k[1], k[2])) -
+                        Int256::product(lift[2], det3_integer(k[0], k[1], k[3])));
+    return -det.sign();
+}
+}  // namespace detail
+#endif
+
 /// Stages 2 and 3 of insphere: the exact sign, always.
 inline int insphere_exact(const double* a, const double* b, const double* c, const double* d,
                           const double* e) {
@@ -400,17 +476,7 @@ inline int insphere_exact(const double* a, const double* b, const double* c, con
     if (exact) {
 #if defined(PROBEPLACE_HAS_INT128)
         std::int64_t k[4][3];
-        if (to_common_integers(&p[0][0], 12, &k[0][0])) {
-            Int128 lift[4];
-            for (int i = 0; i < 4; ++i)
-                lift[i] = Int128(k[i][0]) * k[i][0] + Int128(k[i][1]) * k[i][1] + Int128(k[i][2]) * k[i][2];
-            // det4_lifted, term by term (below 2^211 in magnitude).
-            const Int256 det = (Int256::product(lift[1], det3_integer(k[0], k[2], k[3])) -
-                                Int256::product(lift[0], det3_integer(k[1], k[2], k[3]))) +
-                               (Int256::product(lift[3], det3_integer(k[0], k[1], k[2])) -
-                                Int256::product(lift[2], det3_integer(k[0], k[1], k[3])));
-            return -det.sign();
-        }
+        if (to_common_integers(&p[0][0], 12, &k[0][0])) return insphere_integer(k);
 #endif
         Fixed<1> f[4][3];
         for (int i = 0; i < 4; ++i)
@@ -421,6 +487,26 @@ inline int insphere_exact(const double* a, const double* b, const double* c, con
     for (int i = 0; i < 4; ++i)
         for (int k = 0; k < 3; ++k) dd[i][k] = dynamic_diff(in[i][k], e[k]);
     return -det4_lifted(dd[0], dd[1], dd[2], dd[3]).sign();
+}
+
+/// insphere_exact for points on a lattice of step 1 / inverse_unit (see orient3d_lattice):
+/// differences below 2^41 units go straight to the integer determinant.
+inline int insphere_exact_lattice(const double* a, const double* b, const double* c,
+                                  const double* d, const double* e, double inverse_unit) {
+#if defined(PROBEPLACE_HAS_INT128)
+    if (inverse_unit > 0) {
+        const double* in[4] = {a, b, c, d};
+        double p[4][3];
+        for (int i = 0; i < 4; ++i)
+            for (int k = 0; k < 3; ++k) p[i][k] = in[i][k] - e[k];
+        std::int64_t k[4][3];
+        if (detail::to_lattice_integers(&p[0][0], 12, inverse_unit, &k[0][0]))
+            return detail::insphere_integer(k);
+    }
+#else
+    (void)inverse_unit;
+#endif
+    return insphere_exact(a, b, c, d, e);
 }
 
 /// Exact position of e relative to the circumsphere of the positive tetrahedron abcd:
