@@ -17,7 +17,8 @@
 ///   perturbation is applied to orient3d, so there are no flat tetrahedra.
 /// - The convex hull is closed with an infinite vertex kInfinite: every hull triangle has an
 ///   "infinite" tetrahedron outside it. Tetrahedra are positive (orient3d > 0); an infinite
-///   tetrahedron is positive when its infinite vertex lies on the outer side of its hull face.
+///   tetrahedron is positive when its infinite vertex lies on the outer side of its hull face;
+///   its infinite vertex is always v[3].
 /// - Tetrahedron t stores v[4] and n[4]; n[i] = (neighbour << 2) | j is the neighbour across the
 ///   face opposite v[i], where j is the face's index in the neighbour.
 ///
@@ -132,11 +133,9 @@ public:
         last = 0;
     }
     const double* p(std::uint32_t v) const { return xyz + 3 * static_cast<std::size_t>(v); }
-    static int infinite_index(const Tet& t) {
-        for (int i = 0; i < 4; ++i)
-            if (t.v[i] == kInfinite) return i;
-        return -1;
-    }
+    /// The slot of the infinite vertex (always 3: init() puts it there and every later
+    /// tetrahedron copies its slots from an existing one, replacing a finite vertex), or -1.
+    static int infinite_index(const Tet& t) { return t.v[3] == kInfinite ? 3 : -1; }
     std::size_t live_count() const { return tets.size() - free_list.size(); }
 
     std::uint32_t allocate() {
