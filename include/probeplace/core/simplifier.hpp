@@ -200,8 +200,11 @@ public:
         // made the main thread's trials a third slower on two cores.
         workers_.clear();
         for (unsigned w = 0; w < pool.size(); ++w) workers_.push_back(std::make_unique<Worker>());
-        memo_size_ = 1024;  // about two slots per EP, at most 2^21 (~100 MB at 4 probes)
-        while (memo_size_ < 2 * c_.point_count() && memo_size_ < (std::size_t(1) << 21)) memo_size_ <<= 1;
+        // About two slots per EP, at most 2^18 (12 MB per worker at 4 probes): with 2^21 slots
+        // (100 MB) the 10^6-probe case took 266 s instead of 227 s (a random DRAM access per
+        // evaluation costs more than the hits save).
+        memo_size_ = 1024;
+        while (memo_size_ < 2 * c_.point_count() && memo_size_ < (std::size_t(1) << 18)) memo_size_ <<= 1;
         stamp_.assign(n, 0);
         dirty_.assign(n, 0);
         cost_.assign(n, std::numeric_limits<double>::infinity());
