@@ -944,35 +944,12 @@ private:
             return x.v != y.v ? x.v < y.v : (x.a != y.a ? x.a < y.a : x.b < y.b);
         });
         auto p = [&](std::uint32_t w) { return xyz_.data() + 3 * static_cast<std::size_t>(w); };
-        // Coplanar is the common answer here (a grid's hull is six planes of triangles), and a
-        // zero orientation always fails the filter; in lattice units the exact determinant is
-        // a few integer products, so it is taken directly when the coordinates allow it.
-        std::vector<std::int64_t> units;
-#if defined(PROBEPLACE_HAS_INT128)
-        {
-            const double inverse = 1.0 / lattice_;  // a power of two: exact
-            bool integral = true;
-            units.resize(xyz_.size());
-            for (std::size_t i = 0; i < xyz_.size() && integral; ++i) {
-                const double u = xyz_[i] * inverse;
-                integral = std::fabs(u) < 1099511627776.0 && u == std::nearbyint(u);  // < 2^40
-                units[i] = integral ? static_cast<std::int64_t>(u) : 0;
-            }
-            if (!integral) units.clear();
-        }
-#endif
+        // Coplanar is the common answer here (a grid's hull is six planes of triangles): a zero
+        // orientation always fails the filter, and the lattice version then takes the integer
+        // determinant directly.
+        const double inverse_unit = 1.0 / lattice_;
         auto orientation = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c, std::uint32_t d) {
-#if defined(PROBEPLACE_HAS_INT128)
-            if (!units.empty()) {  // differences below 2^41 units: det3_integer is exact
-                const std::int64_t* pa = units.data() + 3 * std::size_t(a);
-                std::int64_t k[9];
-                const std::uint32_t others[3] = {b, c, d};
-                for (int r = 0; r < 3; ++r)
-                    for (int j = 0; j < 3; ++j) k[3 * r + j] = units[3 * std::size_t(others[r]) + j] - pa[j];
-                return detail::sign_of(detail::det3_integer(k, k + 3, k + 6));
-            }
-#endif
-            return orient3d(p(a), p(b), p(c), p(d));
+            return orient3d_lattice(p(a), p(b), p(c), p(d), inverse_unit);
         };
         auto in_plane = [&](const FanFace& plane, const FanFace& f) {
             return orientation(plane.v, plane.a, plane.b, f.a) == 0 &&
