@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <atomic>
+#include <functional>
 #include <random>
 
 #include "probeplace/knn.hpp"
@@ -266,6 +268,35 @@ TEST(Simplifier, SameResultForAnyThreadCount) {
             }
             EXPECT_EQ(r.order, first.order) << threads;
             EXPECT_EQ(r.error_after, first.error_after) << threads;  // bit-identical
+        }
+    }
+}
+
+// The pool runs every job exactly once, on a valid worker, for any split into owned ranges
+// (empty ones included) and any thread count; run() and run_owned() alternate on one pool.
+TEST(ThreadPool, EveryJobRunsOnceOnAValidWorker) {
+    for (const unsigned threads : {1u, 2u, 3u, 4u}) {
+        ThreadPool pool(threads);
+        std::mt19937 rng(threads);
+        for (int round = 0; round < 200; ++round) {
+            const std::size_t count = rng() % 40;
+            std::vector<std::atomic<int>> runs(count);
+            std::atomic<int> bad_worker{0};
+            const std::function<void(std::size_t, unsigned)> job = [&](std::size_t i, unsigned w) {
+                runs[i].fetch_add(1);
+                if (w >= threads) bad_worker.fetch_add(1);
+            };
+            if (round % 2 == 0) {
+                pool.run(count, job);
+            } else {
+                std::vector<std::size_t> bounds(threads + 1, 0);
+                for (unsigned w = 1; w < threads; ++w) bounds[w] = rng() % (count + 1);
+                bounds[threads] = count;
+                std::sort(bounds.begin(), bounds.end());
+                pool.run_owned(bounds.data(), job);
+            }
+            for (std::size_t i = 0; i < count; ++i) ASSERT_EQ(runs[i].load(), 1) << threads << " " << round << " " << i;
+            ASSERT_EQ(bad_worker.load(), 0);
         }
     }
 }

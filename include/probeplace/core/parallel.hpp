@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstddef>
 #include <functional>
@@ -18,13 +19,18 @@ namespace probeplace {
 /// gets its index and the worker number in [0, threads), so that callers keep per-worker
 /// scratch. Results must depend on the job index alone for determinism.
 ///
-/// The simplifier calls run() once per removal with a dozen jobs of ~15 us each, so waking
+/// run_owned() gives each worker a range of its own to take jobs from first, then lets it take
+/// the jobs left in the others' ranges, so a caller can send related jobs to the same worker
+/// (its caches) without losing the dynamic balance.
+///
+/// The simplifier calls run() once per removal with a dozen jobs of ~10 us each, so waking
 /// workers through a condition variable (tens of microseconds on a VM) would eat the gain:
-/// idle workers first spin on the generation counter for about kSpin polls (~0.1 ms) and only
-/// then sleep, and the caller spins for the last jobs to finish.
+/// idle workers first spin on the generation counter for kSpinTime and only then sleep, and
+/// the caller spins for the last jobs to finish. (A window of 2^15 polls, ~20 us, let a worker
+/// fall asleep 4-5 times per office-case run, behind a caller busy with a long trial.)
 class ThreadPool {
 public:
-    explicit ThreadPool(unsigned threads = 1) : threads_(std::max(1u, threads)) {
+    explicit ThreadPool(unsigned threads = 1) : threads_(std::max(1u, threads)), ranges_(threads_) {
         for (unsigned w = 1; w < threads_; ++w) workers_.emplace_back([this, w] { loop(w); });
     }
     ~ThreadPool() {
@@ -46,9 +52,34 @@ public:
             for (std::size_t i = 0; i < count; ++i) job(i, 0);
             return;
         }
+        for (unsigned w = 0; w < threads_; ++w) {  // one shared range
+            ranges_[w].next.store(w == 0 ? 0 : count, std::memory_order_relaxed);
+            ranges_[w].end = count;
+        }
+        start(job);
+    }
+
+    /// Like run(), over count = bounds[size()] jobs: worker w first takes the jobs of
+    /// [bounds[w], bounds[w + 1]) in order, then those left in the other ranges.
+    void run_owned(const std::size_t* bounds, const std::function<void(std::size_t, unsigned)>& job) {
+        const std::size_t count = bounds[threads_];
+        if (threads_ == 1 || count < 2) {
+            for (std::size_t i = 0; i < count; ++i) job(i, 0);
+            return;
+        }
+        for (unsigned w = 0; w < threads_; ++w) {
+            ranges_[w].next.store(bounds[w], std::memory_order_relaxed);
+            ranges_[w].end = bounds[w + 1];
+        }
+        start(job);
+    }
+
+private:
+    static constexpr unsigned kSpin = 1u << 15;  // the caller's polls before it yields
+    static constexpr std::chrono::microseconds kSpinTime{250};
+
+    void start(const std::function<void(std::size_t, unsigned)>& job) {
         job_ = &job;
-        count_ = count;
-        next_.store(0, std::memory_order_relaxed);
         busy_.store(threads_ - 1, std::memory_order_relaxed);
         {
             // Under the mutex, so that a worker about to sleep cannot miss the change.
@@ -62,22 +93,27 @@ public:
         job_ = nullptr;
     }
 
-private:
-    static constexpr unsigned kSpin = 1u << 15;
-
     void work(unsigned worker) {
-        for (;;) {
-            const std::size_t i = next_.fetch_add(1, std::memory_order_relaxed);
-            if (i >= count_) break;
-            (*job_)(i, worker);
+        for (unsigned k = 0; k < threads_; ++k) {  // its own range first, then the others'
+            Range& r = ranges_[(worker + k) % threads_];
+            while (r.next.load(std::memory_order_relaxed) < r.end) {
+                const std::size_t i = r.next.fetch_add(1, std::memory_order_relaxed);
+                if (i >= r.end) break;
+                (*job_)(i, worker);
+            }
         }
     }
     void loop(unsigned worker) {
         std::size_t seen = 0;
         for (;;) {
             std::size_t now = generation_.load(std::memory_order_acquire);
-            for (unsigned spins = 0; now == seen && spins < kSpin && !stop_.load(std::memory_order_relaxed); ++spins)
-                now = generation_.load(std::memory_order_acquire);
+            if (now == seen) {
+                const auto deadline = std::chrono::steady_clock::now() + kSpinTime;
+                for (unsigned spins = 1; now == seen && !stop_.load(std::memory_order_relaxed); ++spins) {
+                    if (spins % 256 == 0 && std::chrono::steady_clock::now() > deadline) break;
+                    now = generation_.load(std::memory_order_acquire);
+                }
+            }
             if (now == seen) {
                 std::unique_lock<std::mutex> lock(mutex_);
                 wake_.wait(lock, [&] { return stop_.load() || generation_.load() != seen; });
@@ -94,9 +130,14 @@ private:
     std::vector<std::thread> workers_;
     std::mutex mutex_;
     std::condition_variable wake_;
+    /// A worker's range of jobs; its own cache line, as its owner claims from it constantly.
+    struct alignas(64) Range {
+        std::atomic<std::size_t> next{0};
+        std::size_t end = 0;
+    };
+    std::vector<Range> ranges_;
     const std::function<void(std::size_t, unsigned)>* job_ = nullptr;
-    std::size_t count_ = 0;
-    std::atomic<std::size_t> next_{0}, generation_{0};
+    std::atomic<std::size_t> generation_{0};
     std::atomic<unsigned> busy_{0};
     std::atomic<bool> stop_{false};
 };

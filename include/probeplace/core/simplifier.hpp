@@ -385,12 +385,25 @@ private:
     /// Costs of `probes` in parallel; each worker keeps the trial of its best (cost, probe).
     void compute_batch(ThreadPool& pool, const std::vector<std::uint32_t>& probes) {
         for (const auto& w : workers_) w->has_best = false;
-        pool.run(probes.size(), [&](std::size_t i, unsigned worker) {
+        // Probe p's trials go to worker p mod T first (the others take what is left): its memo
+        // and exact-sign cache then hold p's previous trial, which a refresh mostly repeats.
+        const unsigned threads = pool.size();
+        owned_.resize(probes.size());
+        bounds_.assign(threads + 1, 0);
+        for (const std::uint32_t p : probes) ++bounds_[p % threads + 1];
+        for (unsigned w = 0; w < threads; ++w) bounds_[w + 1] += bounds_[w];
+        {
+            std::vector<std::size_t>& fill = fill_;
+            fill.assign(bounds_.begin(), bounds_.end() - 1);
+            for (const std::uint32_t p : probes) owned_[fill[p % threads]++] = p;
+        }
+        pool.run_owned(bounds_.data(), [&](std::size_t i, unsigned worker) {
             Worker& w = *workers_[worker];
-            const double cost = cost_of(probes[i], w, w.work);
-            w.costs.push_back({probes[i], cost});  // applied below: no line shared while running
+            const std::uint32_t probe = owned_[i];
+            const double cost = cost_of(probe, w, w.work);
+            w.costs.push_back({probe, cost});  // applied below: no line shared while running
             if (std::isfinite(cost) &&
-                (!w.has_best || precedes(cost, probes[i], w.best.cost, w.best.probe))) {
+                (!w.has_best || precedes(cost, probe, w.best.cost, w.best.probe))) {
                 std::swap(w.work, w.best);
                 w.has_best = true;
             }
@@ -405,7 +418,8 @@ private:
     const Coefficients* probes_;
     const Metric<E>& metric_;
     std::vector<std::uint8_t> pinned_, dirty_;
-    std::vector<std::uint32_t> stamp_, refresh_;
+    std::vector<std::uint32_t> stamp_, refresh_, owned_;  // owned_: a batch by owner
+    std::vector<std::size_t> bounds_, fill_;
     std::vector<double> cost_, point_error_;
     struct alignas(64) Worker {
         typename C::Workspace workspace;
