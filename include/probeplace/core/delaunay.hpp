@@ -257,28 +257,36 @@ public:
     /// their five vertex ids: the predicate is alternating in its five points, so one sorted
     /// entry serves every ordering. Grids hit the exact stage constantly with the same sets.
     int perturbed_insphere(const std::uint32_t* v, std::uint32_t qid) const {
-        const double* q = p(qid);
         int s = 0;
-        if (!insphere_filter(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q, s)) {
-            std::uint32_t ids[5] = {v[0], v[1], v[2], v[3], qid};
-            int parity = 0;
-            for (int i = 1; i < 5; ++i)
-                for (int j = i; j > 0 && ids[j] < ids[j - 1]; --j) { std::swap(ids[j], ids[j - 1]); parity ^= 1; }
-            if (cache_.empty()) cache_.assign(kCacheSize, CacheEntry{});
-            std::uint64_t h = 0;
-            for (const std::uint32_t id : ids) h = splitmix64(h ^ id);
-            CacheEntry& entry = cache_[h & (kCacheSize - 1)];
-            if (!(entry.sign != kUnset && std::equal(ids, ids + 5, entry.ids))) {
-                std::copy(ids, ids + 5, entry.ids);
-                int exact = insphere_exact_lattice(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q, inverse_unit);
-                if (exact == 0) exact = insphere_perturbation(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q);
-                entry.sign = static_cast<std::int8_t>(parity ? -exact : exact);
-            }
-            return parity ? -entry.sign : entry.sign;
-        }
-        return s;
+        if (insphere_filter(p(v[0]), p(v[1]), p(v[2]), p(v[3]), p(qid), s)) return s;
+        return perturbed_insphere_exact(v, qid);
     }
 
+private:
+    // Out of line, so that the filter in front of it is inlined into the conflict tests.
+#if defined(__GNUC__)
+    __attribute__((noinline))
+#endif
+    int perturbed_insphere_exact(const std::uint32_t* v, std::uint32_t qid) const {
+        const double* q = p(qid);
+        std::uint32_t ids[5] = {v[0], v[1], v[2], v[3], qid};
+        int parity = 0;
+        for (int i = 1; i < 5; ++i)
+            for (int j = i; j > 0 && ids[j] < ids[j - 1]; --j) { std::swap(ids[j], ids[j - 1]); parity ^= 1; }
+        if (cache_.empty()) cache_.assign(kCacheSize, CacheEntry{});
+        std::uint64_t h = 0;
+        for (const std::uint32_t id : ids) h = splitmix64(h ^ id);
+        CacheEntry& entry = cache_[h & (kCacheSize - 1)];
+        if (!(entry.sign != kUnset && std::equal(ids, ids + 5, entry.ids))) {
+            std::copy(ids, ids + 5, entry.ids);
+            int exact = insphere_exact_lattice(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q, inverse_unit);
+            if (exact == 0) exact = insphere_perturbation(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q);
+            entry.sign = static_cast<std::int8_t>(parity ? -exact : exact);
+        }
+        return parity ? -entry.sign : entry.sign;
+    }
+
+public:
     /// Inserts vertex `id`; returns kNone on success or the id of an existing vertex at the same
     /// position. When vertex_tet is given, it is updated for every vertex of the new tetrahedra.
     std::uint32_t insert(std::uint32_t id, std::uint32_t hint, std::uint32_t* vertex_tet) {
@@ -458,6 +466,7 @@ public:
     struct Workspace {
         detail::TetMesh mesh;
         std::vector<std::uint32_t> ids, stack, local_of;
+        std::vector<std::pair<double, std::uint32_t>> order;  // link by distance to the vertex
         std::vector<std::uint64_t> face_keys;
         std::vector<std::uint32_t> face_values, face_stamps;
         std::uint32_t stamp = 0;  // face_stamps[h] != stamp marks an empty slot (no clearing)
@@ -626,9 +635,22 @@ public:
         gather_star_and_link(v, ws, out);
         detail::TetMesh& m = ws.mesh;
         m.clear(xyz_.data(), 1.0 / lattice_);
-        std::uint32_t chosen[4];
-        if (!m.init_from(out.link.data(), out.link.size(), chosen)) return false;
+        // Insertion order: nearest to v first (ties: lower id). On the office grid this takes
+        // 3% fewer instructions per trial than ascending ids (and 12% fewer than farthest first).
+        ws.order.clear();
         for (const std::uint32_t id : out.link) {
+            const double* a = mesh_.p(id);
+            const double* b = mesh_.p(v);
+            const double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
+            ws.order.push_back({dx * dx + dy * dy + dz * dz, id});
+        }
+        for (std::size_t i = 1; i < ws.order.size(); ++i)  // a dozen entries, mostly in order
+            for (std::size_t j = i; j > 0 && ws.order[j] < ws.order[j - 1]; --j) std::swap(ws.order[j], ws.order[j - 1]);
+        ws.ids.clear();
+        for (const auto& o : ws.order) ws.ids.push_back(o.second);
+        std::uint32_t chosen[4];
+        if (!m.init_from(ws.ids.data(), ws.ids.size(), chosen)) return false;
+        for (const std::uint32_t id : ws.ids) {
             if (id == chosen[0] || id == chosen[1] || id == chosen[2] || id == chosen[3]) continue;
             m.insert(id, m.last, nullptr);
         }

@@ -308,12 +308,8 @@ inline int sign_of(double x) { return x > 0.0 ? 1 : (x < 0.0 ? -1 : 0); }
 namespace detail {
 /// Stage 1 of orient3d: true (and the sign) when the filter certifies it. d9 receives the
 /// differences b - a, c - a, d - a for the exact stages.
-inline bool orient3d_filter(const double* a, const double* b, const double* c, const double* d,
-                            double* d9, int& sign) {
-    double* u = d9;
-    double* v = d9 + 3;
-    double* w = d9 + 6;
-    for (int k = 0; k < 3; ++k) { u[k] = b[k] - a[k]; v[k] = c[k] - a[k]; w[k] = d[k] - a[k]; }
+/// The filter on the differences u = b - a, v = c - a, w = d - a.
+inline bool orient3d_filter_of(const double* u, const double* v, const double* w, int& sign) {
     const double m0 = v[1] * w[2] - v[2] * w[1], m1 = v[0] * w[2] - v[2] * w[0],
                  m2 = v[0] * w[1] - v[1] * w[0];
     const double det = u[0] * m0 - u[1] * m1 + u[2] * m2;
@@ -326,6 +322,12 @@ inline bool orient3d_filter(const double* a, const double* b, const double* c, c
         return true;
     }
     return false;
+}
+
+inline bool orient3d_filter(const double* a, const double* b, const double* c, const double* d,
+                            double* d9, int& sign) {
+    for (int k = 0; k < 3; ++k) { d9[k] = b[k] - a[k]; d9[3 + k] = c[k] - a[k]; d9[6 + k] = d[k] - a[k]; }
+    return orient3d_filter_of(d9, d9 + 3, d9 + 6, sign);
 }
 
 /// Stages 2 and 3 of orient3d, given the differences of stage 1.
@@ -384,16 +386,17 @@ inline int orient3d(const double* a, const double* b, const double* c, const dou
     return detail::orient3d_exact(a, b, c, d, d9);
 }
 
-/// orient3d for points on a lattice of step 1 / inverse_unit (a power of two; 0 = unknown, the
-/// generic stages): after the filter, differences below 2^41 units go straight to the integer
-/// determinant, skipping the generic stage's exactness checks and unit search. The caller
-/// guarantees that every coordinate is a multiple of the step (DelaunayTriangulation snaps all
-/// its points, queries included).
-inline int orient3d_lattice(const double* a, const double* b, const double* c, const double* d,
-                            double inverse_unit) {
+namespace detail {
+/// The exact stages of orient3d_lattice, out of line so that the filter in front of them is
+/// inlined into the walks and conflict tests (on grids they run for every exactly coplanar
+/// face, but the filter decides most calls).
+#if defined(__GNUC__)
+__attribute__((noinline))
+#endif
+inline int orient3d_lattice_exact(const double* a, const double* b, const double* c, const double* d,
+                                  double inverse_unit) {
     double d9[9];
-    int s = 0;
-    if (detail::orient3d_filter(a, b, c, d, d9, s)) return s;
+    for (int k = 0; k < 3; ++k) { d9[k] = b[k] - a[k]; d9[3 + k] = c[k] - a[k]; d9[6 + k] = d[k] - a[k]; }
 #if defined(PROBEPLACE_HAS_INT128)
     std::int64_t k[9];
     if (inverse_unit > 0 && detail::to_lattice_integers(d9, 9, inverse_unit, k))
@@ -401,7 +404,23 @@ inline int orient3d_lattice(const double* a, const double* b, const double* c, c
 #else
     (void)inverse_unit;
 #endif
-    return detail::orient3d_exact(a, b, c, d, d9);
+    return orient3d_exact(a, b, c, d, d9);
+}
+}  // namespace detail
+
+/// orient3d for points on a lattice of step 1 / inverse_unit (a power of two; 0 = unknown, the
+/// generic stages): after the filter, differences below 2^41 units go straight to the integer
+/// determinant, skipping the generic stage's exactness checks and unit search. The caller
+/// guarantees that every coordinate is a multiple of the step (DelaunayTriangulation snaps all
+/// its points, queries included).
+inline int orient3d_lattice(const double* a, const double* b, const double* c, const double* d,
+                            double inverse_unit) {
+    const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    const double v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    const double w[3] = {d[0] - a[0], d[1] - a[1], d[2] - a[2]};
+    int s = 0;
+    if (detail::orient3d_filter_of(u, v, w, s)) return s;
+    return detail::orient3d_lattice_exact(a, b, c, d, inverse_unit);
 }
 
 /// Stage 1 of insphere alone: returns true and sets `sign` when the floating-point filter
