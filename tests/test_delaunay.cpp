@@ -2,6 +2,7 @@
 // validity checker, fresh rebuilds and brute force.
 #include <gtest/gtest.h>
 
+#include <memory>
 #include <random>
 
 #include "probeplace/core.hpp"
@@ -270,6 +271,45 @@ TEST(Delaunay, LargerRemovalMatchesFreshBuild) {
         EXPECT_EQ(check(dt).error, "");
         EXPECT_EQ(test::canonical(dt.tetrahedra()), fresh_build(dt));
     }
+}
+
+// What the simplifier's per-worker replicas rely on: a copy outlives its original (its mesh
+// reads its own coordinates; ASan would catch a dangling read), and a trial made on one copy
+// commits onto another with the same result, tetrahedron indices included.
+TEST(Delaunay, CopiesAreIndependentAndStayIdenticalUnderTheSameCommits) {
+    const auto p = grid(6, 5, 4);
+    auto original = std::make_unique<DelaunayTriangulation>();
+    original->build(p.data(), p.size());
+    DelaunayTriangulation copy(*original), assigned;
+    assigned = *original;
+    DelaunayTriangulation::Workspace ws;
+    DelaunayTriangulation::Removal trial;
+    std::uint32_t removed = 0;
+    for (std::uint32_t v = 0; v < p.size() && removed < 30; v += 3) {
+        if (original->is_extreme(v)) continue;
+        ASSERT_TRUE(original->trial_removal(v, ws, trial));
+        original->commit(trial);
+        copy.commit(trial);
+        assigned.commit(trial);
+        ++removed;
+    }
+    const auto tets = test::canonical(original->tetrahedra());
+    ASSERT_EQ(test::canonical(copy.tetrahedra()), tets);
+    ASSERT_EQ(test::canonical(assigned.tetrahedra()), tets);
+    for (std::uint32_t t = 0; t < original->mesh().tets.size(); ++t) {  // same layout
+        ASSERT_EQ(copy.mesh().dead[t], original->mesh().dead[t]) << t;
+        if (!original->mesh().dead[t]) {
+            ASSERT_TRUE(std::equal(copy.mesh().tets[t].v, copy.mesh().tets[t].v + 4, original->mesh().tets[t].v)) << t;
+        }
+    }
+    const glm::dvec3 q(0.4, 0.3, 0.2);
+    const Location before = original->locate(q);
+    original.reset();
+    EXPECT_EQ(check(copy).error, "");
+    const Location after = copy.locate(q);
+    EXPECT_EQ(after.tet, before.tet);
+    for (int k = 0; k < 4; ++k) EXPECT_EQ(after.weights[k], before.weights[k]);
+    EXPECT_EQ(fresh_build(copy), tets);
 }
 
 TEST(Delaunay, TrialRemovalIsExactlyWhatRemovalDoes) {

@@ -482,6 +482,20 @@ public:
     };
 
     DelaunayTriangulation() = default;
+    /// A copy's mesh reads the copy's own coordinates (a member-wise copy would keep pointing
+    /// at the original's). Moves keep the coordinate buffer, so the defaults are right.
+    DelaunayTriangulation(const DelaunayTriangulation& o)
+        : lattice_(o.lattice_), xyz_(o.xyz_), live_(o.live_), extreme_(o.extreme_),
+          vertex_tet_(o.vertex_tet_), live_count_(o.live_count_), generation_(o.generation_),
+          mesh_(o.mesh_) {
+        mesh_.xyz = xyz_.data();
+    }
+    DelaunayTriangulation& operator=(const DelaunayTriangulation& o) {
+        if (this != &o) *this = DelaunayTriangulation(o);
+        return *this;
+    }
+    DelaunayTriangulation(DelaunayTriangulation&&) noexcept = default;
+    DelaunayTriangulation& operator=(DelaunayTriangulation&&) noexcept = default;
 
     /// Builds the triangulation of points[0..count) (any type with .x .y .z). Throws InputError
     /// for non-finite coordinates, duplicates (after snapping), or fewer than 4 non-coplanar

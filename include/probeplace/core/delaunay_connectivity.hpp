@@ -38,6 +38,9 @@ class DelaunayConnectivity {
 public:
     static constexpr int kInfluences = 4;
     static constexpr const char* kName = "delaunay";
+    /// Copies are independent of the original (and commit() keeps identical copies identical):
+    /// the simplifier gives each extra worker thread one of its own.
+    static constexpr bool kReplicable = true;
 
     struct Workspace {
         DelaunayTriangulation::Workspace triangulation;

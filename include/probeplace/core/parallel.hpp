@@ -60,10 +60,14 @@ public:
     }
 
     /// Like run(), over count = bounds[size()] jobs: worker w first takes the jobs of
-    /// [bounds[w], bounds[w + 1]) in order, then those left in the other ranges.
-    void run_owned(const std::size_t* bounds, const std::function<void(std::size_t, unsigned)>& job) {
+    /// [bounds[w], bounds[w + 1]) in order, then those left in the other ranges. prologue
+    /// (optional) is called once by every worker, w, before it takes any job (even when
+    /// there are fewer jobs than workers).
+    void run_owned(const std::size_t* bounds, const std::function<void(std::size_t, unsigned)>& job,
+                   const std::function<void(unsigned)>* prologue = nullptr) {
         const std::size_t count = bounds[threads_];
-        if (threads_ == 1 || count < 2) {
+        if (threads_ == 1 || (count < 2 && !prologue)) {
+            if (prologue) (*prologue)(0);
             for (std::size_t i = 0; i < count; ++i) job(i, 0);
             return;
         }
@@ -71,7 +75,9 @@ public:
             ranges_[w].next.store(bounds[w], std::memory_order_relaxed);
             ranges_[w].end = bounds[w + 1];
         }
+        prologue_ = prologue;
         start(job);
+        prologue_ = nullptr;
     }
 
 private:
@@ -94,6 +100,7 @@ private:
     }
 
     void work(unsigned worker) {
+        if (prologue_) (*prologue_)(worker);
         for (unsigned k = 0; k < threads_; ++k) {  // its own range first, then the others'
             Range& r = ranges_[(worker + k) % threads_];
             while (r.next.load(std::memory_order_relaxed) < r.end) {
@@ -137,6 +144,7 @@ private:
     };
     std::vector<Range> ranges_;
     const std::function<void(std::size_t, unsigned)>* job_ = nullptr;
+    const std::function<void(unsigned)>* prologue_ = nullptr;
     std::atomic<std::size_t> generation_{0};
     std::atomic<unsigned> busy_{0};
     std::atomic<bool> stop_{false};

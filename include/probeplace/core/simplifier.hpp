@@ -23,6 +23,7 @@
 #include <memory>
 #include <queue>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -108,6 +109,13 @@ void blend_influences(const typename E::Coefficients* probes, const std::uint32_
         for (int k = 0; k < E::kCount; ++k) out[k] += weights[i] * probes[ids[i]][k];
     }
 }
+
+/// Whether C declares kReplicable = true: independent copies that identical commits keep
+/// identical.
+template <class C, class = void>
+struct replicable : std::false_type {};
+template <class C>
+struct replicable<C, std::void_t<decltype(C::kReplicable)>> : std::bool_constant<C::kReplicable> {};
 
 inline std::size_t target_of(const SimplifySettings& s, std::size_t n) {
     std::size_t target = 0;
@@ -200,6 +208,11 @@ public:
         // made the main thread's trials a third slower on two cores.
         workers_.clear();
         for (unsigned w = 0; w < pool.size(); ++w) workers_.push_back(std::make_unique<Worker>());
+        // Replicas pay off while a set's data stays in the cores' caches (office case, two
+        // threads: -4%); at 10^5 probes trials miss to memory either way (19.3 s with or
+        // without) and a copy would cost 50 MB, so large sets share the caller's.
+        replicate_ = false;
+        if constexpr (detail::replicable<C>::value) replicate_ = pool.size() > 1 && n <= kReplicateUpTo;
         // About two slots per EP, at most 2^18 (12 MB per worker at 4 probes): with 2^21 slots
         // (100 MB) the 10^6-probe case took 266 s instead of 227 s (a random DRAM access per
         // evaluation costs more than the hits save).
@@ -260,6 +273,9 @@ public:
             refresh_.clear();
             for (const std::uint32_t u : slot->trial.refresh())
                 if (c_.is_live(u) && !pinned_[u]) refresh_.push_back(u);
+            // The slot is scratch from here on (its epoch is past): its trial becomes the one
+            // the replicas repeat.
+            if (replicate_) std::swap(committed_, slot->trial);
             if (settings.mode == QueueMode::eager) {
                 for (const std::uint32_t u : refresh_) ++stamp_[u];  // their old entries are stale
                 // Speculation: the best remaining entry is the next winner unless a refreshed
@@ -355,7 +371,8 @@ private:
         s.probe = p;
         s.epoch = epoch_;
         s.cost = std::numeric_limits<double>::infinity();
-        if (!c_.trial_removal(p, ws, s.trial)) return s.cost;
+        const C& connectivity = worker.replica ? *worker.replica : c_;
+        if (!connectivity.trial_removal(p, ws, s.trial)) return s.cost;
         s.errors.resize(s.trial.affected_count());
         detail::CompensatedSum delta;
         Coefficients c;
@@ -397,6 +414,21 @@ private:
             fill.assign(bounds_.begin(), bounds_.end() - 1);
             for (const std::uint32_t p : probes) owned_[fill[p % threads]++] = p;
         }
+        // Each extra worker brings its replica up to date before its first trial. Reading the
+        // caller's freshly committed tetrahedra and EP lists from the other core made every
+        // trial of both threads ~15% slower than on one thread.
+        const std::function<void(unsigned)> catch_up = [&](unsigned worker) {
+            if constexpr (detail::replicable<C>::value) {
+                Worker& w = *workers_[worker];
+                if (worker == 0 || w.replica_epoch == epoch_) return;
+                if (!w.replica) w.replica = std::make_unique<C>(c_);
+                else if (w.replica_epoch + 1 == epoch_) w.replica->commit(committed_);
+                else *w.replica = c_;
+                w.replica_epoch = epoch_;
+            } else {
+                (void)worker;
+            }
+        };
         pool.run_owned(bounds_.data(), [&](std::size_t i, unsigned worker) {
             Worker& w = *workers_[worker];
             const std::uint32_t probe = owned_[i];
@@ -407,7 +439,7 @@ private:
                 std::swap(w.work, w.best);
                 w.has_best = true;
             }
-        });
+        }, replicate_ ? &catch_up : nullptr);
         for (const auto& w : workers_) {
             for (const auto& pc : w->costs) cost_[pc.first] = pc.second;
             w->costs.clear();
@@ -434,9 +466,16 @@ private:
         /// lines moving between the cores.
         std::vector<MemoEntry> memo;
         std::vector<std::pair<std::uint32_t, double>> costs;  // (probe, cost) of the batch
+        /// This worker's copy of the connectivity (extra workers, replicable C), made and kept
+        /// up to date by its own thread; it has had every commit up to replica_epoch.
+        std::unique_ptr<C> replica;
+        std::uint64_t replica_epoch = 0;
     };
     std::vector<std::unique_ptr<Worker>> workers_;
+    static constexpr std::size_t kReplicateUpTo = std::size_t(1) << 16;  // probes
     Slot main_slot_;  // serial trials (lazy mode, fallbacks)
+    typename C::Trial committed_;  // the latest commit, for the replicas to repeat
+    bool replicate_ = false;
     std::size_t memo_size_ = 0;
     std::uint64_t epoch_ = 0;
     detail::CompensatedSum sum_;
