@@ -261,7 +261,12 @@ public:
                 record.stop = StopReason::tolerance;
                 return record;
             }
-            c_.commit(slot->trial);
+            // With replicas one commit behind (always, in eager mode), the caller's own commit
+            // waits for the next batch, where it runs beside the workers' (the serial part of a
+            // step was ~3 us, mostly this commit). Until then only the EP errors, the record
+            // and the queue are touched, and nothing reads the connectivity's changed parts.
+            const bool defer = replicate_ && settings.mode == QueueMode::eager && replicas_at(epoch_);
+            if (!defer) c_.commit(slot->trial);
             ++epoch_;
             for (std::size_t i = 0; i < slot->trial.affected_count(); ++i)
                 point_error_[slot->trial.point(i)] = slot->errors[i];
@@ -285,7 +290,7 @@ public:
                     heap.pop();
                 const std::size_t refreshed = refresh_.size();
                 if (!heap.empty()) refresh_.push_back(heap.top().probe);
-                compute_batch(pool, refresh_);
+                compute_batch(pool, refresh_, defer);
                 record.cost_evaluations += refresh_.size();
                 for (std::size_t i = 0; i < refreshed; ++i) {
                     const std::uint32_t u = refresh_[i];
@@ -328,6 +333,13 @@ private:
     };
 
     struct Worker;
+
+    /// Whether every extra worker's replica has had exactly the commits up to epoch e.
+    bool replicas_at(std::uint64_t e) const {
+        for (std::size_t w = 1; w < workers_.size(); ++w)
+            if (!workers_[w]->replica || workers_[w]->replica_epoch != e) return false;
+        return true;
+    }
 
     /// The slot holding p's trial of the current state, or null.
     Slot* current_slot(std::uint32_t p) {
@@ -400,7 +412,7 @@ private:
     }
 
     /// Costs of `probes` in parallel; each worker keeps the trial of its best (cost, probe).
-    void compute_batch(ThreadPool& pool, const std::vector<std::uint32_t>& probes) {
+    void compute_batch(ThreadPool& pool, const std::vector<std::uint32_t>& probes, bool deferred_commit = false) {
         for (const auto& w : workers_) w->has_best = false;
         // Probe p's trials go to worker p mod T first (the others take what is left): its memo
         // and exact-sign cache then hold p's previous trial, which a refresh mostly repeats.
@@ -409,18 +421,21 @@ private:
         bounds_.assign(threads + 1, 0);
         for (const std::uint32_t p : probes) ++bounds_[p % threads + 1];
         for (unsigned w = 0; w < threads; ++w) bounds_[w + 1] += bounds_[w];
-        {
-            std::vector<std::size_t>& fill = fill_;
-            fill.assign(bounds_.begin(), bounds_.end() - 1);
-            for (const std::uint32_t p : probes) owned_[fill[p % threads]++] = p;
-        }
+        fill_.assign(bounds_.begin(), bounds_.end() - 1);
+        for (const std::uint32_t p : probes) owned_[fill_[p % threads]++] = p;
         // Each extra worker brings its replica up to date before its first trial. Reading the
         // caller's freshly committed tetrahedra and EP lists from the other core made every
         // trial of both threads ~15% slower than on one thread.
+        // With deferred_commit, the caller applies the latest commit to the connectivity itself
+        // here too, while the others do theirs: no worker reads the caller's copy.
         const std::function<void(unsigned)> catch_up = [&](unsigned worker) {
             if constexpr (detail::replicable<C>::value) {
                 Worker& w = *workers_[worker];
-                if (worker == 0 || w.replica_epoch == epoch_) return;
+                if (worker == 0) {
+                    if (deferred_commit) c_.commit(committed_);
+                    return;
+                }
+                if (w.replica_epoch == epoch_) return;
                 if (!w.replica) w.replica = std::make_unique<C>(c_);
                 else if (w.replica_epoch + 1 == epoch_) w.replica->commit(committed_);
                 else *w.replica = c_;
