@@ -104,6 +104,37 @@ private:
     std::size_t size_ = 0;
 };
 
+/// How TetMesh::init()'s four infinite tetrahedra meet: infinite tetrahedron x (on face x of the
+/// first one) has infinite tetrahedron y >> 2 across its face pos, which is face y & 3 of
+/// that one. Derived from kFace over symbolic vertex slots, as init() lays them out.
+struct HullAdjacency {
+    int n[4][3];
+};
+constexpr HullAdjacency hull_adjacency() {
+    HullAdjacency h{};
+    int v[4][3] = {};
+    for (int i = 0; i < 4; ++i) {
+        v[i][0] = kFace[i][0];
+        v[i][1] = kFace[i][2];
+        v[i][2] = kFace[i][1];
+    }
+    for (int x = 0; x < 4; ++x)
+        for (int pos = 0; pos < 3; ++pos) {
+            const int u = v[x][(pos + 1) % 3], w = v[x][(pos + 2) % 3];
+            for (int y = 0; y < 4; ++y) {
+                if (y == x) continue;
+                int has = 0, other = -1;
+                for (int q = 0; q < 3; ++q) {
+                    if (v[y][q] == u || v[y][q] == w) ++has;
+                    else other = q;
+                }
+                if (has == 2) h.n[x][pos] = (y << 2) | other;
+            }
+        }
+    return h;
+}
+inline constexpr HullAdjacency kHullAdjacency = hull_adjacency();
+
 /// The tetrahedral mesh with incremental Bowyer-Watson insertion; shared by the main
 /// triangulation and by the scratch meshes of trial removal. Vertex ids index `xyz`.
 class TetMesh {
@@ -184,20 +215,10 @@ public:
             tets[f].n[i] = (made[i + 1] << 2) | 3u;
             tets[made[i + 1]].n[3] = (f << 2) | static_cast<std::uint32_t>(i);
         }
-        for (int x = 1; x < 5; ++x)
+        for (int x = 0; x < 4; ++x)
             for (int pos = 0; pos < 3; ++pos) {
-                const Tet& tx = tets[made[x]];
-                const std::uint32_t u = tx.v[(pos + 1) % 3], w = tx.v[(pos + 2) % 3];
-                for (int y = 1; y < 5; ++y) {
-                    if (y == x) continue;
-                    const Tet& ty = tets[made[y]];
-                    int has = 0, other = -1;
-                    for (int q = 0; q < 3; ++q) {
-                        if (ty.v[q] == u || ty.v[q] == w) ++has;
-                        else other = q;
-                    }
-                    if (has == 2) tets[made[x]].n[pos] = (made[y] << 2) | static_cast<std::uint32_t>(other);
-                }
+                const int y = kHullAdjacency.n[x][pos];
+                tets[made[x + 1]].n[pos] = (made[(y >> 2) + 1] << 2) | static_cast<std::uint32_t>(y & 3);
             }
         last = f;
     }
@@ -223,19 +244,29 @@ public:
             if (infinite_index(tt) >= 0) return t;
             const int start = static_cast<int>(rotation & 3u);
             rotation = rotation * 6364136223846793005ull + 1442695040888963407ull;
-            bool moved = false;
-            for (int j = 0; j < 4; ++j) {
+            // Faces the filter cannot decide (q on or next to their plane: constantly, on grids)
+            // get the exact test only if no other face leads on.
+            std::uint32_t next = kNone;
+            unsigned undecided = 0;
+            for (int j = 0; j < 4 && next == kNone; ++j) {
                 const int i = (start + j) & 3;
-                const std::uint32_t nb = tt.n[i] >> 2;
-                if (nb == previous) continue;
-                if (face_orient(tt, i, q) < 0) {
-                    previous = t;
-                    t = nb;
-                    moved = true;
-                    break;
-                }
+                if ((tt.n[i] >> 2) == previous) continue;
+                int s = 0;
+                if (!orient3d_decided(p(tt.v[kFace[i][0]]), p(tt.v[kFace[i][1]]), p(tt.v[kFace[i][2]]), q, s))
+                    undecided |= 1u << i;
+                else if (s < 0)
+                    next = tt.n[i] >> 2;
             }
-            if (!moved) return t;
+            for (int j = 0; j < 4 && next == kNone && undecided != 0; ++j) {
+                const int i = (start + j) & 3;
+                if (((undecided >> i) & 1u) &&
+                    detail::orient3d_lattice_exact(p(tt.v[kFace[i][0]]), p(tt.v[kFace[i][1]]), p(tt.v[kFace[i][2]]), q,
+                                                   inverse_unit) < 0)
+                    next = tt.n[i] >> 2;
+            }
+            if (next == kNone) return t;
+            previous = t;
+            t = next;
         }
         throw Error("DelaunayTriangulation: point location walk did not terminate");
     }

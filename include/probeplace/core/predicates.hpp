@@ -386,6 +386,15 @@ inline int orient3d(const double* a, const double* b, const double* c, const dou
     return detail::orient3d_exact(a, b, c, d, d9);
 }
 
+/// orient3d's floating-point filter alone: true (and the sign) when it decides, which it does
+/// for all but (nearly) coplanar points. For callers that can try other work first.
+inline bool orient3d_decided(const double* a, const double* b, const double* c, const double* d, int& sign) {
+    const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+    const double v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    const double w[3] = {d[0] - a[0], d[1] - a[1], d[2] - a[2]};
+    return detail::orient3d_filter_of(u, v, w, sign);
+}
+
 namespace detail {
 /// The exact stages of orient3d_lattice, out of line so that the filter in front of them is
 /// inlined into the walks and conflict tests (on grids they run for every exactly coplanar
@@ -415,11 +424,8 @@ inline int orient3d_lattice_exact(const double* a, const double* b, const double
 /// its points, queries included).
 inline int orient3d_lattice(const double* a, const double* b, const double* c, const double* d,
                             double inverse_unit) {
-    const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
-    const double v[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-    const double w[3] = {d[0] - a[0], d[1] - a[1], d[2] - a[2]};
     int s = 0;
-    if (detail::orient3d_filter_of(u, v, w, s)) return s;
+    if (orient3d_decided(a, b, c, d, s)) return s;
     return detail::orient3d_lattice_exact(a, b, c, d, inverse_unit);
 }
 
