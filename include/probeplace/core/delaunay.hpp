@@ -311,7 +311,7 @@ private:
         if (!(entry.sign != kUnset && std::equal(ids, ids + 5, entry.ids))) {
             std::copy(ids, ids + 5, entry.ids);
             int exact = insphere_exact_lattice(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q, inverse_unit);
-            if (exact == 0) exact = insphere_perturbation(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q);
+            if (exact == 0) exact = insphere_perturbation(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q, inverse_unit);
             entry.sign = static_cast<std::int8_t>(parity ? -exact : exact);
         }
         return parity ? -entry.sign : entry.sign;

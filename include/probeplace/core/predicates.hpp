@@ -558,18 +558,19 @@ inline bool lexicographic_less(const double* a, const double* b) {
 /// decides (Devillers and Teillaud 2011, section 3): the answer is -1 if e is the largest,
 /// else the orientation of the tetrahedron with e in place of the largest remaining point.
 /// The symbolic perturbation's answer for five exactly cospherical points (see below).
+/// inverse_unit: as for orient3d_lattice (0: the points' lattice is unknown).
 inline int insphere_perturbation(const double* a, const double* b, const double* c, const double* d,
-                                 const double* e) {
+                                 const double* e, double inverse_unit = 0.0) {
     const double* pts[5] = {a, b, c, d, e};
     for (int i = 1; i < 5; ++i)  // insertion sort by lexicographic order
         for (int j = i; j > 0 && lexicographic_less(pts[j], pts[j - 1]); --j) std::swap(pts[j], pts[j - 1]);
     for (int i = 4; i > 1; --i) {
         if (pts[i] == e) return -1;
         int o = 0;
-        if (pts[i] == d && (o = orient3d(a, b, c, e)) != 0) return o;
-        if (pts[i] == c && (o = orient3d(a, b, e, d)) != 0) return o;
-        if (pts[i] == b && (o = orient3d(a, e, c, d)) != 0) return o;
-        if (pts[i] == a && (o = orient3d(e, b, c, d)) != 0) return o;
+        if (pts[i] == d && (o = orient3d_lattice(a, b, c, e, inverse_unit)) != 0) return o;
+        if (pts[i] == c && (o = orient3d_lattice(a, b, e, d, inverse_unit)) != 0) return o;
+        if (pts[i] == b && (o = orient3d_lattice(a, e, c, d, inverse_unit)) != 0) return o;
+        if (pts[i] == a && (o = orient3d_lattice(e, b, c, d, inverse_unit)) != 0) return o;
     }
     return -1;  // unreachable for a non-degenerate abcd
 }
