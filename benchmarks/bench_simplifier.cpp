@@ -2,7 +2,8 @@
 // Goals (issue 7):
 // - the prototype's office case (108 probes on 6x3x6, 128 EPs, chrominance, tolerance 3%):
 //   the prototype took 40.39 s; goal under 5 ms. Simplify_Office/<directions>/<threads>/<kept
-//   pool>: directions 0 = averaged; kept pool 1 = workers from a pool kept across runs.
+//   pool>/<lazy>: directions 0 = averaged; kept pool 1 = workers from a pool kept across runs;
+//   lazy 1 = the lazy queue (eager, 0, reproduces the prototype's exhaustive order).
 // - queue against exhaustive, 500 probes / 2000 EPs down to 50%: goal ratio >= 1000.
 // - scale: 50x40x50 grid (1e5 probes), 2e5 EPs, SH3, Delaunay, down to 10%: goal under 30 s on
 //   2 cores; 1e6 probes / 2e6 EPs: under 5 minutes and 4 GB; time close to N log N.
@@ -86,15 +87,20 @@ void Simplify_Office(benchmark::State& state) {
     // or a tool running several simplifications would keep them; 0: each run starts its own.
     ThreadPool pool(ss.threads);
     if (state.range(2)) ss.pool = &pool;
-    std::size_t kept = 0;
+    // range(3) = 1: lazy queue (stale entries recomputed when they reach the top; its order
+    // may differ from the exhaustive one, which eager mode, 0, reproduces).
+    if (state.range(3)) ss.mode = QueueMode::lazy;
+    std::size_t kept = 0, trials = 0;
     double error = 0;
     for (auto _ : state) {
         const auto r = run<SH3, DelaunayConnectivity>(c, ms, ss);
         kept = c.probes.size() - r.order.size();
         error = r.error_after.empty() ? 0 : r.error_after.back();
+        trials = r.cost_evaluations;
     }
     state.counters["kept"] = double(kept);
     state.counters["error_pct"] = error;
+    state.counters["trials"] = double(trials);
     state.counters["prototype_s"] = 40.39;
 }
 
@@ -208,10 +214,11 @@ void smoke_Office(benchmark::State& state) {
 
 }  // namespace
 
-// Args: directions (0 = averaged), threads, kept pool.
+// Args: directions (0 = averaged), threads, kept pool, lazy.
 BENCHMARK(Simplify_Office)
-    ->Args({32, 1, 0})->Args({32, 2, 0})->Args({0, 1, 0})->Args({0, 2, 0})  // threads per run
-    ->Args({32, 2, 1})->Args({0, 2, 1})                                     // kept pool
+    ->Args({32, 1, 0, 0})->Args({32, 2, 0, 0})->Args({0, 1, 0, 0})->Args({0, 2, 0, 0})  // threads per run
+    ->Args({32, 2, 1, 0})->Args({0, 2, 1, 0})                                           // kept pool
+    ->Args({32, 1, 0, 1})->Args({0, 1, 0, 1})                                           // lazy queue
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(Simplify_LazyVsEager)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(Simplify_QueueVsExhaustive)->Unit(benchmark::kSecond)->Iterations(1);
