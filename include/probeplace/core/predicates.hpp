@@ -306,9 +306,8 @@ inline int sign_of(double x) { return x > 0.0 ? 1 : (x < 0.0 ? -1 : 0); }
 }  // namespace detail
 
 namespace detail {
-/// Stage 1 of orient3d: true (and the sign) when the filter certifies it. d9 receives the
-/// differences b - a, c - a, d - a for the exact stages.
-/// The filter on the differences u = b - a, v = c - a, w = d - a.
+/// Stage 1 of orient3d on the differences u = b - a, v = c - a, w = d - a: true (and the
+/// sign) when the filter certifies it.
 inline bool orient3d_filter_of(const double* u, const double* v, const double* w, int& sign) {
     const double m0 = v[1] * w[2] - v[2] * w[1], m1 = v[0] * w[2] - v[2] * w[0],
                  m2 = v[0] * w[1] - v[1] * w[0];
@@ -324,9 +323,16 @@ inline bool orient3d_filter_of(const double* u, const double* v, const double* w
     return false;
 }
 
+/// d9 = (b - a, c - a, d - a), what the exact stages of orient3d take.
+inline void orient3d_differences(const double* a, const double* b, const double* c, const double* d,
+                                 double* d9) {
+    for (int k = 0; k < 3; ++k) { d9[k] = b[k] - a[k]; d9[3 + k] = c[k] - a[k]; d9[6 + k] = d[k] - a[k]; }
+}
+
+/// Stage 1 of orient3d; d9 receives the differences for the exact stages.
 inline bool orient3d_filter(const double* a, const double* b, const double* c, const double* d,
                             double* d9, int& sign) {
-    for (int k = 0; k < 3; ++k) { d9[k] = b[k] - a[k]; d9[3 + k] = c[k] - a[k]; d9[6 + k] = d[k] - a[k]; }
+    orient3d_differences(a, b, c, d, d9);
     return orient3d_filter_of(d9, d9 + 3, d9 + 6, sign);
 }
 
@@ -405,7 +411,7 @@ __attribute__((noinline))
 inline int orient3d_lattice_exact(const double* a, const double* b, const double* c, const double* d,
                                   double inverse_unit) {
     double d9[9];
-    for (int k = 0; k < 3; ++k) { d9[k] = b[k] - a[k]; d9[3 + k] = c[k] - a[k]; d9[6 + k] = d[k] - a[k]; }
+    orient3d_differences(a, b, c, d, d9);
 #if defined(PROBEPLACE_HAS_INT128)
     std::int64_t k[9];
     if (inverse_unit > 0 && detail::to_lattice_integers(d9, 9, inverse_unit, k))
