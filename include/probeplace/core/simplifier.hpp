@@ -209,8 +209,8 @@ public:
         workers_.clear();
         for (unsigned w = 0; w < pool.size(); ++w) workers_.push_back(std::make_unique<Worker>());
         // Replicas pay off while a set's data stays in the cores' caches (office case, two
-        // threads: -4%); at 10^5 probes trials miss to memory either way (19.3 s with or
-        // without) and a copy would cost 50 MB, so large sets share the caller's.
+        // threads: -4%); at 10^5 probes trials miss to memory either way (18.8-19.8 s with or
+        // without) and a copy would cost 49 MB, so large sets share the caller's.
         replicate_ = false;
         if constexpr (detail::replicable<C>::value) replicate_ = pool.size() > 1 && n <= kReplicateUpTo;
         // About two slots per EP, at most 2^18 (12 MB per worker at 4 probes): with 2^21 slots
