@@ -23,10 +23,15 @@
 ///   face opposite v[i], where j is the face's index in the neighbour.
 ///
 /// ## Removal
-/// Removing v re-tetrahedralizes only its star (Devillers 2002): the Delaunay tetrahedralization
-/// of the link vertices is built in a scratch mesh with the same predicates, and the tetrahedra
-/// filling the hole are found by a flood fill from the star's boundary faces. The result equals
-/// the Delaunay tetrahedralization of the remaining points under the same perturbation.
+/// Removing v re-tetrahedralizes only its star (Devillers 2002): the hole is filled with the
+/// tetrahedra of the Delaunay tetrahedralization of the link vertices that lie inside it. They
+/// are found by gift wrapping from the star's boundary faces (each a face of that
+/// tetrahedralization): the tetrahedron beyond a face has the apex whose perturbed circumsphere
+/// holds no other link vertex on that side, the spheres through a face being ordered. Only the
+/// hole's tetrahedra are built (an earlier version built the link's whole tetrahedralization and
+/// flood-filled the hole out of it: 41% more instructions per trial on the office grid). The
+/// result equals the Delaunay tetrahedralization of the remaining points under the same
+/// perturbation.
 /// Extreme points (vertices of the hull that are not in the convex hull of the other points,
 /// e.g. the 8 corners of a box) cannot be removed: removing one would shrink the domain of
 /// interpolation. is_extreme() reports them; every other vertex, interior or on the hull, can be
@@ -224,7 +229,8 @@ public:
     }
 
     /// Visibility walk from `hint` to a tetrahedron containing q: a finite one (closed) or an
-    /// infinite one whose hull face has q strictly on its outer side.
+    /// infinite one whose hull face has q strictly on its outer side; or kNone when q is beyond
+    /// a face without a neighbour (a trial removal's hole, which need not be convex).
     std::uint32_t walk(const double* q, std::uint32_t hint) const {
         std::uint32_t t = hint;
         if (t >= tets.size() || dead[t]) t = last;
@@ -248,12 +254,17 @@ public:
             // get the exact test only if no other face leads on.
             std::uint32_t next = kNone;
             unsigned undecided = 0;
+            // A face without a neighbour (the boundary of a trial removal's hole) never leads on;
+            // q beyond one means q is not in the region the walk can reach from here.
+            bool blocked = false;
             for (int j = 0; j < 4 && next == kNone; ++j) {
                 const int i = (start + j) & 3;
                 if ((tt.n[i] >> 2) == previous) continue;
                 int s = 0;
                 if (!orient3d_decided(p(tt.v[kFace[i][0]]), p(tt.v[kFace[i][1]]), p(tt.v[kFace[i][2]]), q, s))
                     undecided |= 1u << i;
+                else if (s < 0 && tt.n[i] == kNone)
+                    blocked = true;
                 else if (s < 0)
                     next = tt.n[i] >> 2;
             }
@@ -261,10 +272,12 @@ public:
                 const int i = (start + j) & 3;
                 if (((undecided >> i) & 1u) &&
                     detail::orient3d_lattice_exact(p(tt.v[kFace[i][0]]), p(tt.v[kFace[i][1]]), p(tt.v[kFace[i][2]]), q,
-                                                   inverse_unit) < 0)
-                    next = tt.n[i] >> 2;
+                                                   inverse_unit) < 0) {
+                    if (tt.n[i] == kNone) blocked = true;
+                    else next = tt.n[i] >> 2;
+                }
             }
-            if (next == kNone) return t;
+            if (next == kNone) return blocked ? kNone : t;
             previous = t;
             t = next;
         }
@@ -495,9 +508,10 @@ public:
 
     /// Scratch memory of trial_removal; one per thread for concurrent trials.
     struct Workspace {
+        /// The hole's tetrahedra after a trial (Removal::tet_vertices order), nothing else: a
+        /// face on the hole's boundary has neighbour kNone.
         detail::TetMesh mesh;
-        std::vector<std::uint32_t> ids, stack, local_of;
-        std::vector<std::pair<double, std::uint32_t>> order;  // link by distance to the vertex
+        std::vector<std::uint32_t> stack;  // faces to wrap
         std::vector<std::uint64_t> face_keys;
         std::vector<std::uint32_t> face_values, face_stamps;
         std::uint32_t stamp = 0;  // face_stamps[h] != stamp marks an empty slot (no clearing)
@@ -678,136 +692,9 @@ public:
         if (v >= live_.size() || !live_[v] || extreme_[v]) return false;
         out.generation = generation_;
         gather_star_and_link(v, ws, out);
-        detail::TetMesh& m = ws.mesh;
-        m.clear(xyz_.data(), 1.0 / lattice_);
-        // Insertion order: nearest to v first (ties: lower id). On the office grid this takes
-        // 3% fewer instructions per trial than ascending ids (and 12% fewer than farthest first).
-        ws.order.clear();
-        for (const std::uint32_t id : out.link) {
-            const double* a = mesh_.p(id);
-            const double* b = mesh_.p(v);
-            const double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
-            ws.order.push_back({dx * dx + dy * dy + dz * dz, id});
-        }
-        for (std::size_t i = 1; i < ws.order.size(); ++i)  // a dozen entries, mostly in order
-            for (std::size_t j = i; j > 0 && ws.order[j] < ws.order[j - 1]; --j) std::swap(ws.order[j], ws.order[j - 1]);
-        ws.ids.clear();
-        for (const auto& o : ws.order) ws.ids.push_back(o.second);
-        std::uint32_t chosen[4];
-        if (!m.init_from(ws.ids.data(), ws.ids.size(), chosen)) return false;
-        for (const std::uint32_t id : ws.ids) {
-            if (id == chosen[0] || id == chosen[1] || id == chosen[2] || id == chosen[3]) continue;
-            m.insert(id, m.last, nullptr);
-        }
-        // The hole's boundary faces (each star tetrahedron's face opposite v, oriented with v on
-        // its positive side) in a small hash table keyed by their canonical rotation; a scratch
-        // face found there is the scratch tetrahedron behind a boundary face, on v's side.
-        const std::size_t scratch = m.tets.size();
-        const std::size_t faces = out.star.size();
         std::size_t capacity = 64;
-        while (capacity < faces * 4) capacity <<= 1;
-        if (ws.face_stamps.size() < capacity || ++ws.stamp == 0) {
-            ws.face_keys.assign(capacity * 2, 0);
-            ws.face_values.assign(capacity, 0);
-            ws.face_star.assign(capacity, 0);
-            ws.face_stamps.assign(capacity, 0);
-            ws.stamp = 1;
-        }
-        const std::size_t mask = capacity - 1;
-        const int shift = 64 - detail::log2_of(capacity);
-        auto key_of = [](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
-            // rotate so that the smallest id comes first, keeping the cyclic order
-            if (b < a && b < c) { const std::uint32_t t = a; a = b; b = c; c = t; }
-            else if (c < a && c < b) { const std::uint32_t t = c; c = b; b = a; a = t; }
-            return std::array<std::uint64_t, 2>{(static_cast<std::uint64_t>(a) << 32) | b, c};
-        };
-        auto slot_of = [&](const std::array<std::uint64_t, 2>& key) {
-            std::size_t h = static_cast<std::size_t>(((key[0] + key[1] * 0xD1B54A32D192ED03ull) * 0x9E3779B97F4A7C15ull) >> shift);
-            while (ws.face_stamps[h] == ws.stamp &&
-                   (ws.face_keys[2 * h] != key[0] || ws.face_keys[2 * h + 1] != key[1]))
-                h = (h + 1) & mask;
-            return h;
-        };
-        for (std::uint32_t k = 0; k < faces; ++k) {
-            const Tet& tt = mesh_.tets[out.star[k]];
-            int i = 0;
-            while (tt.v[i] != v) ++i;
-            const auto key = key_of(tt.v[detail::kFace[i][0]], tt.v[detail::kFace[i][1]],
-                                    tt.v[detail::kFace[i][2]]);
-            const std::size_t h = slot_of(key);
-            ws.face_keys[2 * h] = key[0];
-            ws.face_keys[2 * h + 1] = key[1];
-            ws.face_stamps[h] = ws.stamp;
-            ws.face_values[h] = tt.n[i] + 1;  // the outer neighbour, + 1
-            ws.face_star[h] = k;
-        }
-        ws.star_hole.assign(faces, kNone);
-        ws.boundary.assign(scratch * 4, 0);
-        ws.local_of.assign(scratch, kNone);
-        ws.stack.clear();
-        ws.ids.clear();
-        // One seed: the first scratch tetrahedron behind a boundary face. Then a flood fill
-        // inside the hole (a ball, so face-connected), probing each face of each hole
-        // tetrahedron once: a match is a boundary face, anything else leads to another hole
-        // tetrahedron. Only the hole's faces are probed, not the whole scratch mesh's.
-        auto probe = [&](std::uint32_t s, int j) -> std::uint32_t {
-            const Tet& st = m.tets[s];
-            const auto key = key_of(st.v[detail::kFace[j][0]], st.v[detail::kFace[j][1]],
-                                    st.v[detail::kFace[j][2]]);
-            const std::size_t h = slot_of(key);
-            if (ws.face_stamps[h] != ws.stamp) return 0u;
-            ws.star_hole[ws.face_star[h]] = s;
-            return ws.face_values[h];
-        };
-        for (std::uint32_t s = 0; s < scratch && ws.stack.empty(); ++s) {
-            if (m.dead[s]) continue;
-            for (int j = 0; j < 4; ++j)
-                if (probe(s, j) != 0) {
-                    ws.local_of[s] = 0;  // visited; numbered below
-                    ws.stack.push_back(s);
-                    break;
-                }
-        }
-        std::size_t matched = 0;
-        while (!ws.stack.empty()) {
-            const std::uint32_t s = ws.stack.back();
-            ws.stack.pop_back();
-            ws.ids.push_back(s);
-            for (int j = 0; j < 4; ++j) {
-                // A neighbour already in the hole shares an inner face with this one (a boundary
-                // face has the hole on one side only): inner faces are probed from one side.
-                const std::uint32_t nb = m.tets[s].n[j] >> 2;
-                if (ws.local_of[nb] != kNone) continue;
-                const std::uint32_t b = probe(s, j);
-                if (b != 0) {
-                    ws.boundary[(s << 2) | static_cast<std::uint32_t>(j)] = b;
-                    ++matched;
-                    continue;
-                }
-                ws.local_of[nb] = 0;
-                ws.stack.push_back(nb);
-            }
-        }
-        if (matched != faces)
-            throw Error("DelaunayTriangulation: hole boundary face missing from the link "
-                        "triangulation (vertex " + std::to_string(v) + ")");
-        std::sort(ws.ids.begin(), ws.ids.end());
-        for (std::uint32_t k = 0; k < ws.ids.size(); ++k) ws.local_of[ws.ids[k]] = k;
-        out.tet_vertices.resize(ws.ids.size());
-        out.tet_neighbors.resize(ws.ids.size());
-        for (std::uint32_t k = 0; k < ws.ids.size(); ++k) {
-            const Tet& st = m.tets[ws.ids[k]];
-            for (int j = 0; j < 4; ++j) {
-                out.tet_vertices[k][j] = st.v[j];
-                const std::uint32_t b = ws.boundary[(ws.ids[k] << 2) | static_cast<std::uint32_t>(j)];
-                if (b != 0) {
-                    out.tet_neighbors[k][j] = b - 1;
-                } else {
-                    const std::uint32_t nb = st.n[j];
-                    out.tet_neighbors[k][j] = Removal::kLocal | (ws.local_of[nb >> 2] << 2) | (nb & 3u);
-                }
-            }
-        }
+        while (capacity < out.star.size() * 8) capacity <<= 1;
+        while (!fill_hole(v, ws, out, capacity)) capacity <<= 1;
         out.vertex = v;
         return true;
     }
@@ -870,14 +757,14 @@ public:
     Location locate_in(const detail::TetMesh& m, const double* q, std::uint32_t found,
                        Accept accept = nullptr) const {
         Location loc;
-        const Tet* tt = &m.tets[found];
-        const int k = detail::TetMesh::infinite_index(*tt);
-        if (k >= 0) {
+        if (found != kNone && detail::TetMesh::infinite_index(m.tets[found]) >= 0) {
             if constexpr (std::is_same_v<Accept, std::nullptr_t>) return clamp_to_hull(m, q, found);
             else throw Error("DelaunayTriangulation: point outside the region searched");
         }
+        const Tet* tt = found != kNone ? &m.tets[found] : nullptr;
         if constexpr (!std::is_same_v<Accept, std::nullptr_t>) {
-            if (!accept(found)) {
+            // kNone: the walk met the region's boundary (a trial removal's hole is not convex).
+            if (found == kNone || !accept(found)) {
                 // q is on the boundary of the allowed region: find an allowed closed container.
                 found = kNone;
                 for (std::uint32_t t = 0; t < m.tets.size() && found == kNone; ++t) {
@@ -928,6 +815,166 @@ private:
             for (int k = 0; k < 4; ++k)
                 if (mesh_.tets[t].v[k] != kInfinite) vertex_tet_[mesh_.tets[t].v[k]] = t;
         }
+    }
+
+    /// The tetrahedra filling the hole of v's star, by gift wrapping (see the file comment):
+    /// from a boundary face, the tetrahedron on the hole side has the apex among the link
+    /// vertices beyond the face whose (perturbed) circumsphere holds no other such vertex; each
+    /// new face is then either a boundary face, a face of another new tetrahedron, or wrapped
+    /// in turn. A finite face with no link vertex beyond it is a hull face: an infinite
+    /// tetrahedron goes there. The scratch mesh holds only the hole's tetrahedra; a face on the
+    /// hole's boundary has neighbour kNone (and its external neighbour + 1 in ws.boundary).
+    /// Returns false when the face table of `capacity` slots would be over half full.
+    bool fill_hole(std::uint32_t v, Workspace& ws, Removal& out, std::size_t capacity) const {
+        using detail::kFace;
+        detail::TetMesh& m = ws.mesh;
+        m.clear(xyz_.data(), 1.0 / lattice_);
+        if (ws.face_stamps.size() < capacity || ++ws.stamp == 0) {
+            ws.face_keys.assign(capacity * 2, 0);
+            ws.face_values.assign(capacity, 0);
+            ws.face_star.assign(capacity, 0);
+            ws.face_stamps.assign(capacity, 0);
+            ws.stamp = 1;
+        }
+        const std::size_t mask = capacity - 1;
+        const int shift = 64 - detail::log2_of(capacity);
+        std::size_t used = 0;
+        auto key_of = [](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+            // rotate so that the smallest id comes first, keeping the cyclic order
+            if (b < a && b < c) { const std::uint32_t t = a; a = b; b = c; c = t; }
+            else if (c < a && c < b) { const std::uint32_t t = c; c = b; b = a; a = t; }
+            return std::array<std::uint64_t, 2>{(static_cast<std::uint64_t>(a) << 32) | b, c};
+        };
+        // The slot holding key, or the empty slot where it would go.
+        auto slot_of = [&](const std::array<std::uint64_t, 2>& key) {
+            std::size_t h = static_cast<std::size_t>(((key[0] + key[1] * 0xD1B54A32D192ED03ull) * 0x9E3779B97F4A7C15ull) >> shift);
+            while (ws.face_stamps[h] == ws.stamp &&
+                   (ws.face_keys[2 * h] != key[0] || ws.face_keys[2 * h + 1] != key[1]))
+                h = (h + 1) & mask;
+            return h;
+        };
+        auto occupied = [&](std::size_t h) { return ws.face_stamps[h] == ws.stamp; };
+        auto store = [&](std::size_t h, const std::array<std::uint64_t, 2>& key, std::uint32_t value,
+                         std::uint32_t star_index) {
+            ws.face_keys[2 * h] = key[0];
+            ws.face_keys[2 * h + 1] = key[1];
+            ws.face_stamps[h] = ws.stamp;
+            ws.face_values[h] = value;
+            ws.face_star[h] = star_index;
+        };
+        // The hole's boundary: each star tetrahedron's face opposite v, oriented towards v (the
+        // hole side), with its external neighbour + 1.
+        const std::size_t faces = out.star.size();
+        if (faces * 2 > capacity) return false;
+        for (std::uint32_t k = 0; k < faces; ++k) {
+            const Tet& tt = mesh_.tets[out.star[k]];
+            int i = 0;
+            while (tt.v[i] != v) ++i;
+            const auto key = key_of(tt.v[kFace[i][0]], tt.v[kFace[i][1]], tt.v[kFace[i][2]]);
+            store(slot_of(key), key, tt.n[i] + 1, k);
+        }
+        used = faces;
+        ws.star_hole.assign(faces, kNone);
+        ws.boundary.clear();
+        ws.stack.clear();
+        constexpr std::uint32_t kUnlinked = kNone - 1;
+        // Face j of new tetrahedron t, oriented towards t's vertex j: a boundary face (same
+        // orientation), the reverse of another new tetrahedron's face, or new (then queued for
+        // wrapping unless it contains the infinite vertex).
+        auto link_face = [&](std::uint32_t t, int j) {
+            const std::uint32_t a = m.tets[t].v[kFace[j][0]], b = m.tets[t].v[kFace[j][1]],
+                                c = m.tets[t].v[kFace[j][2]];
+            const auto key = key_of(a, b, c);
+            const std::size_t h = slot_of(key);
+            const std::uint32_t slot = (t << 2) | static_cast<std::uint32_t>(j);
+            if (occupied(h)) {
+                const std::uint32_t k = ws.face_star[h];
+                if (k == kNone || ws.star_hole[k] != kNone)
+                    throw Error("DelaunayTriangulation: hole face filled twice (vertex " + std::to_string(v) + ")");
+                ws.star_hole[k] = t;
+                m.tets[t].n[j] = kNone;
+                ws.boundary[slot] = ws.face_values[h];
+                return true;
+            }
+            const std::size_t r = slot_of(key_of(a, c, b));
+            if (occupied(r) && ws.face_star[r] == kNone) {
+                const std::uint32_t u = ws.face_values[r];
+                if (m.tets[u >> 2].n[u & 3u] != kUnlinked)
+                    throw Error("DelaunayTriangulation: hole face shared thrice (vertex " + std::to_string(v) + ")");
+                m.tets[t].n[j] = u;
+                m.tets[u >> 2].n[u & 3u] = slot;
+                return true;
+            }
+            if (++used * 2 > capacity) return false;
+            store(h, key, slot, kNone);
+            m.tets[t].n[j] = kUnlinked;
+            if (a != kInfinite && b != kInfinite && c != kInfinite) ws.stack.push_back(slot);
+            return true;
+        };
+        // The tetrahedron on the positive side of face (a, b, c): its apex is the link vertex
+        // beyond the face with no other one inside their perturbed circumsphere (the spheres
+        // through a, b, c are ordered, so one pass finds it), or the infinite vertex.
+        auto wrap = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+            std::uint32_t t[4] = {kInfinite, a, c, b};  // kFace[0] = {1, 3, 2}: (a, b, c) faces t[0]
+            const PlaneSide side(mesh_.p(a), mesh_.p(b), mesh_.p(c), m.inverse_unit);
+            for (const std::uint32_t x : out.link) {
+                if (x == a || x == b || x == c) continue;
+                if (side(mesh_.p(x)) <= 0) continue;
+                if (t[0] == kInfinite || m.perturbed_insphere(t, x) > 0) t[0] = x;
+            }
+            const std::uint32_t n = m.allocate();
+            Tet& nt = m.tets[n];
+            if (t[0] == kInfinite) {
+                nt.v[0] = a; nt.v[1] = b; nt.v[2] = c; nt.v[3] = kInfinite;  // kFace[3] = {0, 1, 2}
+            } else {
+                for (int j = 0; j < 4; ++j) nt.v[j] = t[j];
+            }
+            if (ws.boundary.size() < 4 * (std::size_t(n) + 1)) ws.boundary.resize(4 * (std::size_t(n) + 1), 0);
+            for (int j = 0; j < 4; ++j) ws.boundary[4 * std::size_t(n) + j] = 0;
+            for (int j = 0; j < 4; ++j)
+                if (!link_face(n, j)) return false;
+            return true;
+        };
+        for (std::uint32_t k = 0; k < faces; ++k) {
+            if (ws.star_hole[k] != kNone) continue;
+            const Tet& tt = mesh_.tets[out.star[k]];
+            int i = 0;
+            while (tt.v[i] != v) ++i;
+            const std::uint32_t a = tt.v[kFace[i][0]], b = tt.v[kFace[i][1]], c = tt.v[kFace[i][2]];
+            if (a == kInfinite || b == kInfinite || c == kInfinite) continue;  // met by hull faces
+            if (!wrap(a, b, c)) return false;
+            while (!ws.stack.empty()) {
+                const std::uint32_t f = ws.stack.back();
+                ws.stack.pop_back();
+                const Tet& ft = m.tets[f >> 2];
+                const int j = static_cast<int>(f & 3u);
+                if (ft.n[j] != kUnlinked) continue;
+                // the reverse of the face: its positive side is the unfilled one
+                if (!wrap(ft.v[kFace[j][0]], ft.v[kFace[j][2]], ft.v[kFace[j][1]])) return false;
+            }
+        }
+        for (std::uint32_t k = 0; k < faces; ++k)
+            if (ws.star_hole[k] == kNone)
+                throw Error("DelaunayTriangulation: hole boundary face missing from the link "
+                            "triangulation (vertex " + std::to_string(v) + ")");
+        const std::size_t count = m.tets.size();
+        out.tet_vertices.resize(count);
+        out.tet_neighbors.resize(count);
+        for (std::uint32_t s = 0; s < count; ++s) {
+            const Tet& st = m.tets[s];
+            for (int j = 0; j < 4; ++j) {
+                out.tet_vertices[s][j] = st.v[j];
+                const std::uint32_t b = ws.boundary[4 * std::size_t(s) + j];
+                if (b != 0) {
+                    out.tet_neighbors[s][j] = b - 1;
+                } else {
+                    if (st.n[j] == kUnlinked)
+                        throw Error("DelaunayTriangulation: hole face left open (vertex " + std::to_string(v) + ")");
+                    out.tet_neighbors[s][j] = Removal::kLocal | st.n[j];
+                }
+            }
+        }
+        return true;
     }
 
     /// star() and link_of_star() with the workspace's stamped marks instead of searches (same

@@ -137,13 +137,14 @@ public:
         trial.new_probes.resize(4 * affected);
         trial.new_weights.resize(4 * affected);
         std::size_t i = 0;
-        const detail::TetMesh& m = ws.triangulation.mesh;
-        const std::vector<std::uint32_t>& hole = ws.triangulation.ids;  // scratch ids, ascending
-        const std::vector<std::uint32_t>& local_of = ws.triangulation.local_of;
+        const detail::TetMesh& m = ws.triangulation.mesh;  // the hole's tetrahedra alone
+        const std::uint32_t hole = static_cast<std::uint32_t>(m.tets.size());
         ws.hull_candidates.clear();
-        for (const std::uint32_t s : hole)
+        for (std::uint32_t s = 0; s < hole; ++s)
             if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) ws.hull_candidates.push_back(s);
-        const auto in_hole = [&](std::uint32_t s) { return local_of[s] != kNone; };
+        // Every scratch tetrahedron is in the hole; the walk returns kNone where the hole's
+        // boundary stops it, and locate_in then searches the hole.
+        const auto in_hole = [](std::uint32_t) { return true; };
         for (std::size_t k = 0; k < star.size(); ++k) {
             // The EPs of a star tetrahedron start their walks in the hole tetrahedron behind
             // its outer face (they were between that face and the removed probe).
@@ -158,7 +159,7 @@ public:
                     // The hull face stays; only the tetrahedron behind it is new.
                     loc.clamped = true;
                     face = face_[e];
-                    for (const std::uint32_t s : hole) {
+                    for (std::uint32_t s = 0; s < hole; ++s) {
                         const auto& v = m.tets[s].v;
                         if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) continue;
                         int shared = 0;
@@ -180,7 +181,7 @@ public:
                     face = clamped_face(loc);
                 }
                 trial.points[i] = e;
-                trial.local_tet[i] = local_of[loc.tet];
+                trial.local_tet[i] = loc.tet;
                 trial.clamped[i] = loc.clamped ? 1 : 0;
                 trial.new_faces[i] = face;
                 for (int j = 0; j < 4; ++j) {

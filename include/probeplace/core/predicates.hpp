@@ -410,6 +410,10 @@ __attribute__((noinline))
 #endif
 inline int orient3d_lattice_exact(const double* a, const double* b, const double* c, const double* d,
                                   double inverse_unit) {
+    // Four points with one coordinate in common lie in an axis-aligned plane: what grids send
+    // here most of the time, answered without the determinant.
+    for (int k = 0; k < 3; ++k)
+        if (a[k] == b[k] && a[k] == c[k] && a[k] == d[k]) return 0;
     double d9[9];
     orient3d_differences(a, b, c, d, d9);
 #if defined(PROBEPLACE_HAS_INT128)
@@ -434,6 +438,36 @@ inline int orient3d_lattice(const double* a, const double* b, const double* c, c
     if (orient3d_decided(a, b, c, d, s)) return s;
     return detail::orient3d_lattice_exact(a, b, c, d, inverse_unit);
 }
+
+/// orient3d_lattice(a, b, c, x) for many x against one plane: the filter's cross product of
+/// b - a and c - a is computed once. Its arithmetic is orient3d_filter_of(x - a, b - a, c - a)
+/// (orient3d(a, x, b, c), the same sign), so the same error bound certifies it.
+class PlaneSide {
+public:
+    PlaneSide(const double* a, const double* b, const double* c, double inverse_unit)
+        : a_(a), b_(b), c_(c), inverse_unit_(inverse_unit) {
+        const double v[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]};
+        const double w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+        m_[0] = v[1] * w[2] - v[2] * w[1];
+        m_[1] = v[0] * w[2] - v[2] * w[0];
+        m_[2] = v[0] * w[1] - v[1] * w[0];
+        f_[0] = std::fabs(v[1] * w[2]) + std::fabs(v[2] * w[1]);
+        f_[1] = std::fabs(v[0] * w[2]) + std::fabs(v[2] * w[0]);
+        f_[2] = std::fabs(v[0] * w[1]) + std::fabs(v[1] * w[0]);
+    }
+    int operator()(const double* x) const {
+        const double u[3] = {x[0] - a_[0], x[1] - a_[1], x[2] - a_[2]};
+        const double det = u[0] * m_[0] - u[1] * m_[1] + u[2] * m_[2];
+        const double permanent = std::fabs(u[0]) * f_[0] + std::fabs(u[1]) * f_[1] + std::fabs(u[2]) * f_[2];
+        if (std::fabs(det) > detail::kOrientBound * permanent) return detail::sign_of(det);
+        return detail::orient3d_lattice_exact(a_, x, b_, c_, inverse_unit_);
+    }
+
+private:
+    const double *a_, *b_, *c_;
+    double inverse_unit_;
+    double m_[3], f_[3];
+};
 
 /// Stage 1 of insphere alone: returns true and sets `sign` when the floating-point filter
 /// certifies the answer (the common case); false when the exact stages are needed.
