@@ -340,6 +340,57 @@ TEST(Delaunay, TrialRemovalIsExactlyWhatRemovalDoes) {
     }
 }
 
+// A trial's scratch mesh holds the hole's tetrahedra alone, with no neighbour across the
+// hole's boundary. A walk in it ends in a tetrahedron holding the point or stops (kNone) at the
+// boundary, and locate_in then finds the holding tetrahedron by search; brute force decides.
+TEST(Delaunay, HoleWalkStopsAtTheHoleBoundaryAndLocationSearchesTheHole) {
+    const auto p = random_points(300, 8);
+    DelaunayTriangulation dt;
+    dt.build(p.data(), p.size());
+    DelaunayTriangulation::Workspace ws;
+    DelaunayTriangulation::Removal trial;
+    std::mt19937 rng(21);
+    std::uniform_real_distribution<double> u(0.05, 0.95);
+    std::size_t inside = 0, stopped = 0, searched = 0;
+    for (std::uint32_t v = 0; v < p.size(); v += 5) {
+        if (!dt.trial_removal(v, ws, trial)) continue;
+        const detail::TetMesh& m = ws.mesh;
+        ASSERT_EQ(m.tets.size(), trial.tet_vertices.size());
+        const glm::dvec3 c = dt.position(v);
+        for (int k = 0; k < 40; ++k) {
+            // around the removed vertex: in the hole or just outside it
+            const glm::dvec3 s = dt.snap(c + (glm::dvec3(u(rng), u(rng), u(rng)) - 0.5) * 0.3);
+            const double q[3] = {s.x, s.y, s.z};
+            auto holds = [&](std::uint32_t t) {
+                if (detail::TetMesh::infinite_index(m.tets[t]) >= 0) return false;
+                for (int i = 0; i < 4; ++i)
+                    if (m.face_orient(m.tets[t], i, q) < 0) return false;
+                return true;
+            };
+            bool in_hole = false;
+            for (std::uint32_t t = 0; t < m.tets.size(); ++t) in_hole = in_hole || holds(t);
+            for (std::uint32_t hint = 0; hint < m.tets.size(); ++hint) {
+                if (detail::TetMesh::infinite_index(m.tets[hint]) >= 0) continue;
+                const std::uint32_t t = m.walk(q, hint);
+                if (t == kNone) {
+                    ++stopped;
+                } else if (detail::TetMesh::infinite_index(m.tets[t]) < 0) {
+                    ASSERT_TRUE(holds(t)) << "vertex " << v << " hint " << hint;
+                }
+                if (!in_hole) continue;
+                if (t == kNone) ++searched;
+                if (t != kNone && detail::TetMesh::infinite_index(m.tets[t]) >= 0) continue;
+                const Location loc = dt.locate_in(m, q, t, [](std::uint32_t) { return true; });
+                ASSERT_TRUE(holds(loc.tet)) << "vertex " << v;
+            }
+            inside += in_hole;
+        }
+    }
+    EXPECT_GT(inside, 100u);
+    EXPECT_GT(stopped, 100u);  // points outside the hole: the walk meets its boundary
+    EXPECT_GT(searched, 0u);   // and points inside a non-convex hole, from some hints
+}
+
 TEST(Delaunay, LocationAgreesWithBruteForce) {
     const auto p = random_points(500, 4);
     DelaunayTriangulation dt;
