@@ -862,15 +862,17 @@ private:
             ws.face_values[h] = value;
             ws.face_star[h] = star_index;
         };
-        // The hole's boundary: each star tetrahedron's face opposite v, oriented towards v (the
-        // hole side), with its external neighbour + 1.
+        // The table keys a face by its vertices in the order that has the tetrahedron it
+        // belongs to on the positive side. The hole's boundary faces (each star tetrahedron's
+        // face opposite v) are entered as faces of the tetrahedra outside the hole (so one
+        // lookup finds either kind of neighbour), with their external neighbour + 1.
         const std::size_t faces = out.star.size();
         if (faces * 2 > capacity) return false;
         for (std::uint32_t k = 0; k < faces; ++k) {
             const Tet& tt = mesh_.tets[out.star[k]];
             int i = 0;
             while (tt.v[i] != v) ++i;
-            const auto key = key_of(tt.v[kFace[i][0]], tt.v[kFace[i][1]], tt.v[kFace[i][2]]);
+            const auto key = key_of(tt.v[kFace[i][0]], tt.v[kFace[i][2]], tt.v[kFace[i][1]]);
             store(slot_of(key), key, tt.n[i] + 1, k);
         }
         used = faces;
@@ -878,26 +880,24 @@ private:
         ws.boundary.clear();
         ws.stack.clear();
         constexpr std::uint32_t kUnlinked = kNone - 1;
-        // Face j of new tetrahedron t, oriented towards t's vertex j: a boundary face (same
-        // orientation), the reverse of another new tetrahedron's face, or new (then queued for
-        // wrapping unless it contains the infinite vertex).
+        // Face j of new tetrahedron t (oriented towards t's vertex j) is a boundary face, a face
+        // of another new tetrahedron, or new: then entered, and queued for wrapping unless it
+        // contains the infinite vertex.
         auto link_face = [&](std::uint32_t t, int j) {
             const std::uint32_t a = m.tets[t].v[kFace[j][0]], b = m.tets[t].v[kFace[j][1]],
                                 c = m.tets[t].v[kFace[j][2]];
-            const auto key = key_of(a, b, c);
-            const std::size_t h = slot_of(key);
+            const std::size_t r = slot_of(key_of(a, c, b));  // the tetrahedron across
             const std::uint32_t slot = (t << 2) | static_cast<std::uint32_t>(j);
-            if (occupied(h)) {
-                const std::uint32_t k = ws.face_star[h];
-                if (k == kNone || ws.star_hole[k] != kNone)
-                    throw Error("DelaunayTriangulation: hole face filled twice (vertex " + std::to_string(v) + ")");
-                ws.star_hole[k] = t;
-                m.tets[t].n[j] = kNone;
-                ws.boundary[slot] = ws.face_values[h];
-                return true;
-            }
-            const std::size_t r = slot_of(key_of(a, c, b));
-            if (occupied(r) && ws.face_star[r] == kNone) {
+            if (occupied(r)) {
+                const std::uint32_t k = ws.face_star[r];
+                if (k != kNone) {
+                    if (ws.star_hole[k] != kNone)
+                        throw Error("DelaunayTriangulation: hole face filled twice (vertex " + std::to_string(v) + ")");
+                    ws.star_hole[k] = t;
+                    m.tets[t].n[j] = kNone;
+                    ws.boundary[slot] = ws.face_values[r];
+                    return true;
+                }
                 const std::uint32_t u = ws.face_values[r];
                 if (m.tets[u >> 2].n[u & 3u] != kUnlinked)
                     throw Error("DelaunayTriangulation: hole face shared thrice (vertex " + std::to_string(v) + ")");
@@ -906,7 +906,8 @@ private:
                 return true;
             }
             if (++used * 2 > capacity) return false;
-            store(h, key, slot, kNone);
+            const auto key = key_of(a, b, c);
+            store(slot_of(key), key, slot, kNone);
             m.tets[t].n[j] = kUnlinked;
             if (a != kInfinite && b != kInfinite && c != kInfinite) ws.stack.push_back(slot);
             return true;
