@@ -29,7 +29,7 @@
 /// tetrahedralization): the tetrahedron beyond a face has the apex whose perturbed circumsphere
 /// holds no other link vertex on that side, the spheres through a face being ordered. Only the
 /// hole's tetrahedra are built (an earlier version built the link's whole tetrahedralization and
-/// flood-filled the hole out of it: 41% more instructions per trial on the office grid). The
+/// flood-filled the hole out of it: 1.4 times the instructions per trial on the office grid). The
 /// result equals the Delaunay tetrahedralization of the remaining points under the same
 /// perturbation.
 /// Extreme points (vertices of the hull that are not in the convex hull of the other points,
@@ -140,8 +140,9 @@ constexpr HullAdjacency hull_adjacency() {
 }
 inline constexpr HullAdjacency kHullAdjacency = hull_adjacency();
 
-/// The tetrahedral mesh with incremental Bowyer-Watson insertion; shared by the main
-/// triangulation and by the scratch meshes of trial removal. Vertex ids index `xyz`.
+/// The tetrahedral mesh with incremental Bowyer-Watson insertion; the main triangulation is one,
+/// and so is each trial removal's scratch mesh (a hole's tetrahedra, built by gift wrapping with
+/// its predicates and walked by its point location). Vertex ids index `xyz`.
 class TetMesh {
 public:
     struct Tet {

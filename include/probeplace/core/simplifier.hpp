@@ -103,11 +103,20 @@ struct CompensatedSum {
 template <class E, class C>
 void blend_influences(const typename E::Coefficients* probes, const std::uint32_t* ids,
                       const float* weights, typename E::Coefficients& out) {
-    for (int k = 0; k < E::kCount; ++k) out[k] = glm::vec3(0.0f);
+    // On the coefficients as one flat float array (the same operations in the same order as
+    // per-component vec3 arithmetic, but a loop that vectorises: half of the blend's
+    // instructions on SH3).
+    constexpr int n = 3 * E::kCount;
+    static_assert(sizeof(typename E::Coefficients) == n * sizeof(float), "packed RGB coefficients");
+    float sum[n] = {};
     for (int i = 0; i < C::kInfluences; ++i) {
         if (ids[i] == 0xFFFFFFFFu || weights[i] == 0.0f) continue;
-        for (int k = 0; k < E::kCount; ++k) out[k] += weights[i] * probes[ids[i]][k];
+        float c[n];
+        std::memcpy(c, &probes[ids[i]], sizeof c);
+        const float w = weights[i];
+        for (int k = 0; k < n; ++k) sum[k] += w * c[k];
     }
+    std::memcpy(&out, sum, sizeof sum);
 }
 
 /// Whether C declares kReplicable = true: independent copies that identical commits keep
