@@ -242,6 +242,57 @@ TEST(Predicates, LatticeVersionsFallBackBeyondTheIntegerRange) {
     EXPECT_GT(beyond, 5000);
 }
 
+// Oracles in fixed-size expansions (stage 2b), an arithmetic independent of the integer stage:
+// orient3d of d[0..3] and insphere of d[0..4].
+namespace {
+int orient_expansions(const double (&d)[5][3]) {
+    detail::Fixed<1> o[3][3];
+    for (int a = 0; a < 3; ++a)
+        for (int k = 0; k < 3; ++k) o[a][k] = detail::fixed(d[a + 1][k] - d[0][k]);
+    return detail::det3(o[0], o[1], o[2]).sign();
+}
+int insphere_expansions(const double (&d)[5][3]) {
+    detail::Fixed<1> f[4][3];
+    for (int a = 0; a < 4; ++a)
+        for (int k = 0; k < 3; ++k) f[a][k] = detail::fixed(d[a][k] - d[4][k]);
+    return -detail::det4_lifted(f[0], f[1], f[2], f[3]).sign();
+}
+}  // namespace
+
+// The lattice stages answer points in one axis-aligned plane (orient3d) and corners of one
+// axis-aligned box (insphere) without the determinant; near misses (a coordinate one unit or
+// one step off, so three values) go through it. Both against the expansions.
+TEST(Predicates, AxisPlaneAndBoxCornerShortcutsAgreeWithExpansions) {
+    std::mt19937_64 rng(33);
+    const double unit = std::ldexp(1.0, -40);
+    std::uniform_int_distribution<long> corner(-(1L << 38), 1L << 38), extent(1, 1L << 38);
+    int zero_orient = 0, zero_insphere = 0, nonzero = 0;
+    for (int i = 0; i < 20000; ++i) {
+        long lo[3], hi[3];
+        for (int k = 0; k < 3; ++k) {
+            lo[k] = corner(rng);
+            hi[k] = lo[k] + (i % 7 == 0 ? 0 : extent(rng));  // some flat boxes
+        }
+        long q[5][3];
+        for (auto& pt : q)
+            for (int k = 0; k < 3; ++k) pt[k] = (rng() & 1) ? hi[k] : lo[k];
+        if (i % 4 == 1) q[rng() % 5][rng() % 3] += (rng() & 1) ? 1 : -1;            // one unit off
+        if (i % 4 == 2) q[rng() % 5][rng() % 3] = lo[0] + long(rng() % (1L << 20));  // a third value
+        double d[5][3];
+        for (int a = 0; a < 5; ++a)
+            for (int k = 0; k < 3; ++k) d[a][k] = static_cast<double>(q[a][k]) * unit;
+        const int orient = orient_expansions(d), inside = insphere_expansions(d);
+        ASSERT_EQ(orient3d_lattice(d[0], d[1], d[2], d[3], 1.0 / unit), orient) << "case " << i;
+        ASSERT_EQ(insphere_exact_lattice(d[0], d[1], d[2], d[3], d[4], 1.0 / unit), inside) << "case " << i;
+        zero_orient += orient == 0;
+        zero_insphere += inside == 0;
+        nonzero += inside != 0;
+    }
+    EXPECT_GT(zero_orient, 1000);
+    EXPECT_GT(zero_insphere, 5000);
+    EXPECT_GT(nonzero, 2000);
+}
+
 TEST(Predicates, IntegerStageAgreesWithExpansionsAtFullLatticeRange) {
     // Differences up to 2^41 lattice units (the largest a DelaunayTriangulation produces), in
     // generic, exactly cospherical/coplanar (scaled small-integer configurations) and
@@ -262,21 +313,12 @@ TEST(Predicates, IntegerStageAgreesWithExpansionsAtFullLatticeRange) {
         double d[5][3];
         for (int a = 0; a < 5; ++a)
             for (int k = 0; k < 3; ++k) d[a][k] = static_cast<double>(q[a][k]) * unit;
-        // Oracle in expansions.
-        detail::Fixed<1> f[4][3], o[3][3];
-        for (int a = 0; a < 4; ++a)
-            for (int k = 0; k < 3; ++k) f[a][k] = detail::fixed(d[a][k] - d[4][k]);
-        for (int a = 0; a < 3; ++a)
-            for (int k = 0; k < 3; ++k) o[a][k] = detail::fixed(d[a + 1][k] - d[0][k]);
-        const int orient = detail::det3(o[0], o[1], o[2]).sign();
+        const int orient = orient_expansions(d), inside = insphere_expansions(d);
         ASSERT_EQ(orient3d(d[0], d[1], d[2], d[3]), orient) << "case " << i;
-        ASSERT_EQ(insphere_exact(d[0], d[1], d[2], d[3], d[4]), -detail::det4_lifted(f[0], f[1], f[2], f[3]).sign())
-            << "case " << i;
+        ASSERT_EQ(insphere_exact(d[0], d[1], d[2], d[3], d[4]), inside) << "case " << i;
         // The lattice versions (what DelaunayTriangulation calls) against the same oracles.
         ASSERT_EQ(orient3d_lattice(d[0], d[1], d[2], d[3], 1.0 / unit), orient) << "case " << i;
-        ASSERT_EQ(insphere_exact_lattice(d[0], d[1], d[2], d[3], d[4], 1.0 / unit),
-                  -detail::det4_lifted(f[0], f[1], f[2], f[3]).sign())
-            << "case " << i;
+        ASSERT_EQ(insphere_exact_lattice(d[0], d[1], d[2], d[3], d[4], 1.0 / unit), inside) << "case " << i;
         int s = 0;
         exact_stage += insphere_filter(d[0], d[1], d[2], d[3], d[4], s) ? 0 : 1;
     }

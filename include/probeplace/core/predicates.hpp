@@ -558,6 +558,24 @@ inline int insphere_exact(const double* a, const double* b, const double* c, con
 /// differences below 2^41 units go straight to the integer determinant.
 inline int insphere_exact_lattice(const double* a, const double* b, const double* c,
                                   const double* d, const double* e, double inverse_unit) {
+    // Five corners of one axis-aligned box (each coordinate takes at most two values) lie on
+    // its circumsphere, or in one plane: zero without the determinant. This is what grids
+    // send here most of the time.
+    {
+        const double* pts[5] = {a, b, c, d, e};
+        bool box = true;
+        for (int k = 0; k < 3 && box; ++k) {
+            const double first = a[k];
+            double second = a[k];
+            for (int i = 1; i < 5 && box; ++i) {
+                const double x = pts[i][k];
+                if (x == first) continue;
+                if (second == first) second = x;
+                else box = x == second;
+            }
+        }
+        if (box) return 0;
+    }
 #if defined(PROBEPLACE_HAS_INT128)
     if (inverse_unit > 0) {
         const double* in[4] = {a, b, c, d};
