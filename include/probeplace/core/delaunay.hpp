@@ -520,7 +520,7 @@ public:
         /// Per star tetrahedron (Removal::star order): the hole tetrahedron of the scratch mesh
         /// behind its face opposite the vertex; a walk hint for the points that were inside it.
         std::vector<std::uint32_t> star_hole;
-        std::vector<std::uint32_t> face_star;  // per face slot: index of its star tetrahedron
+        std::vector<std::uint32_t> face_star;  // per face slot: its star tetrahedron, or kNone for a new one's face
         // Stamped marks over the main mesh's tetrahedra and vertices (star and link gathering
         // in time linear in the star's size).
         std::vector<std::uint32_t> tet_mark, vertex_mark;
