@@ -325,3 +325,76 @@ TEST(Predicates, IntegerStageAgreesWithExpansionsAtFullLatticeRange) {
     EXPECT_GT(exact_stage, 5000);  // the degenerate kinds really reach the exact stage
 }
 #endif
+
+// SphereSide (gift wrapping's insphere filter: cofactors per face and apex, one dot product per
+// query) certifies a sign only when it is the exact insphere(d, a, c, b, x) sign, and declines
+// (0) when that is zero. Inputs: generic and exactly cospherical lattice sets (scaled small
+// integers), one unit off them, and unsnapped doubles placed on a computed circumsphere (the
+// differences round there, which its error bound covers too). Oracle: the expansion stages.
+TEST(Predicates, SphereSideFilterNeverContradictsTheExactInsphere) {
+    std::mt19937_64 rng(41);
+    const double unit = std::ldexp(1.0, -40);
+    int certified = 0, generic = 0, generic_certified = 0, declined_zero = 0;
+    for (int i = 0; i < 40000; ++i) {
+        double d[5][3];  // a, b, c, apex, query
+        const int kind = i % 4;
+        if (kind < 3) {
+            long q[5][3];
+            const long scale = kind == 0 ? 1 : (1L << (20 + rng() % 18));
+            const long range = kind == 0 ? (1L << 39) : 1;
+            std::uniform_int_distribution<long> u(-range, range);
+            for (auto& pt : q)
+                for (auto& x : pt) x = u(rng) * scale;
+            if (kind == 2) q[4][rng() % 3] += (rng() & 1) ? 1 : -1;
+            for (int a = 0; a < 5; ++a)
+                for (int k = 0; k < 3; ++k) d[a][k] = static_cast<double>(q[a][k]) * unit;
+        } else {
+            std::uniform_real_distribution<double> u(-1.0, 1.0);
+            for (int a = 0; a < 4; ++a)
+                for (int k = 0; k < 3; ++k) d[a][k] = u(rng);
+            // the query on the (computed, so only nearly exact) circumsphere of the four
+            double m[3][3], r[3];
+            for (int a = 0; a < 3; ++a) {
+                r[a] = 0;
+                for (int k = 0; k < 3; ++k) {
+                    m[a][k] = 2 * (d[a + 1][k] - d[0][k]);
+                    r[a] += d[a + 1][k] * d[a + 1][k] - d[0][k] * d[0][k];
+                }
+            }
+            const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                               m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                               m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+            if (std::fabs(det) < 1e-3) continue;
+            double center[3];
+            for (int k = 0; k < 3; ++k) {  // Cramer's rule
+                double mk[3][3];
+                for (int a = 0; a < 3; ++a)
+                    for (int j = 0; j < 3; ++j) mk[a][j] = j == k ? r[a] : m[a][j];
+                center[k] = (mk[0][0] * (mk[1][1] * mk[2][2] - mk[1][2] * mk[2][1]) -
+                             mk[0][1] * (mk[1][0] * mk[2][2] - mk[1][2] * mk[2][0]) +
+                             mk[0][2] * (mk[1][0] * mk[2][1] - mk[1][1] * mk[2][0])) / det;
+            }
+            double radius = 0, dir[3], len = 0;
+            for (int k = 0; k < 3; ++k) radius += (d[0][k] - center[k]) * (d[0][k] - center[k]);
+            radius = std::sqrt(radius);
+            for (double& x : dir) { x = u(rng); len += x * x; }
+            for (int k = 0; k < 3; ++k) d[4][k] = center[k] + radius * dir[k] / std::sqrt(len);
+        }
+        SphereSide sphere(d[0], d[1], d[2]);
+        sphere.set_apex(d[3]);
+        const int filtered = sphere(d[4]);
+        const int exact = insphere_exact(d[3], d[0], d[2], d[1], d[4]);
+        if (filtered != 0) {
+            ASSERT_EQ(filtered, exact) << "case " << i;
+            ++certified;
+        }
+        declined_zero += exact == 0 && filtered == 0;
+        if (kind == 0) {
+            ++generic;
+            generic_certified += filtered != 0;
+        }
+    }
+    EXPECT_GT(certified, 15000);
+    EXPECT_GT(declined_zero, 3000);            // exactly cospherical sets reach the exact stage
+    EXPECT_GT(generic_certified, generic * 99 / 100);  // and generic ones almost never do
+}

@@ -513,14 +513,19 @@ public:
         /// face on the hole's boundary has neighbour kNone.
         detail::TetMesh mesh;
         std::vector<std::uint32_t> stack;  // faces to wrap
-        std::vector<std::uint64_t> face_keys;
-        std::vector<std::uint32_t> face_values, face_stamps;
-        std::uint32_t stamp = 0;  // face_stamps[h] != stamp marks an empty slot (no clearing)
+        /// A face table slot: the face's vertex set as (min << 32 | max, middle), its entry
+        /// (external neighbour + 1 for a boundary face, else the new tet's slot t << 2 | j),
+        /// and its star tetrahedron (boundary faces) or kNone.
+        struct FaceSlot {
+            std::uint64_t outer = 0;
+            std::uint32_t middle = 0, stamp = 0, value = 0, star = 0;
+        };
+        std::vector<FaceSlot> faces;
+        std::uint32_t stamp = 0;  // faces[h].stamp != stamp marks an empty slot (no clearing)
         std::vector<std::uint32_t> boundary;  // per scratch tet face: external neighbour + 1, or 0
         /// Per star tetrahedron (Removal::star order): the hole tetrahedron of the scratch mesh
         /// behind its face opposite the vertex; a walk hint for the points that were inside it.
         std::vector<std::uint32_t> star_hole;
-        std::vector<std::uint32_t> face_star;  // per face slot: its star tetrahedron, or kNone for a new one's face
         // Stamped marks over the main mesh's tetrahedra and vertices (star and link gathering
         // in time linear in the star's size).
         std::vector<std::uint32_t> tet_mark, vertex_mark;
@@ -828,78 +833,69 @@ private:
     /// Returns false when the face table of `capacity` slots would be over half full.
     bool fill_hole(std::uint32_t v, Workspace& ws, Removal& out, std::size_t capacity) const {
         using detail::kFace;
+        using FaceSlot = Workspace::FaceSlot;
         detail::TetMesh& m = ws.mesh;
         m.clear(xyz_.data(), 1.0 / lattice_);
-        if (ws.face_stamps.size() < capacity || ++ws.stamp == 0) {
-            ws.face_keys.assign(capacity * 2, 0);
-            ws.face_values.assign(capacity, 0);
-            ws.face_star.assign(capacity, 0);
-            ws.face_stamps.assign(capacity, 0);
+        if (ws.faces.size() < capacity || ++ws.stamp == 0) {
+            ws.faces.assign(capacity, FaceSlot{});
             ws.stamp = 1;
         }
         const std::size_t mask = capacity - 1;
         const int shift = 64 - detail::log2_of(capacity);
+        const std::uint32_t stamp = ws.stamp;
+        FaceSlot* const table = ws.faces.data();
         std::size_t used = 0;
+        // A face is keyed by its vertex set (each face has two sides, and each side looks it up
+        // once: the first inserts it, the second finds the first), without branches: the set
+        // of three ids is (min, max, and the middle one by xor).
+        struct Key {
+            std::uint64_t outer;
+            std::uint32_t middle;
+        };
         auto key_of = [](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
-            // rotate so that the smallest id comes first, keeping the cyclic order
-            if (b < a && b < c) { const std::uint32_t t = a; a = b; b = c; c = t; }
-            else if (c < a && c < b) { const std::uint32_t t = c; c = b; b = a; a = t; }
-            return std::array<std::uint64_t, 2>{(static_cast<std::uint64_t>(a) << 32) | b, c};
+            const std::uint32_t lo = std::min(a, std::min(b, c)), hi = std::max(a, std::max(b, c));
+            return Key{(static_cast<std::uint64_t>(lo) << 32) | hi, a ^ b ^ c ^ lo ^ hi};
         };
         // The slot holding key, or the empty slot where it would go.
-        auto slot_of = [&](const std::array<std::uint64_t, 2>& key) {
-            std::size_t h = static_cast<std::size_t>(((key[0] + key[1] * 0xD1B54A32D192ED03ull) * 0x9E3779B97F4A7C15ull) >> shift);
-            while (ws.face_stamps[h] == ws.stamp &&
-                   (ws.face_keys[2 * h] != key[0] || ws.face_keys[2 * h + 1] != key[1]))
+        auto slot_of = [&](const Key& key) {
+            std::size_t h = static_cast<std::size_t>(((key.outer + key.middle * 0xD1B54A32D192ED03ull) * 0x9E3779B97F4A7C15ull) >> shift);
+            while (table[h].stamp == stamp && (table[h].outer != key.outer || table[h].middle != key.middle))
                 h = (h + 1) & mask;
             return h;
         };
-        auto occupied = [&](std::size_t h) { return ws.face_stamps[h] == ws.stamp; };
-        auto store = [&](std::size_t h, const std::array<std::uint64_t, 2>& key, std::uint32_t value,
-                         std::uint32_t star_index) {
-            ws.face_keys[2 * h] = key[0];
-            ws.face_keys[2 * h + 1] = key[1];
-            ws.face_stamps[h] = ws.stamp;
-            ws.face_values[h] = value;
-            ws.face_star[h] = star_index;
-        };
-        // The table keys a face by its vertices in the order that has the tetrahedron it
-        // belongs to on the positive side. The hole's boundary faces (each star tetrahedron's
-        // face opposite v) are entered as faces of the tetrahedra outside the hole (so one
-        // lookup finds either kind of neighbour), with their external neighbour + 1.
         const std::size_t faces = out.star.size();
         if (faces * 2 > capacity) return false;
         for (std::uint32_t k = 0; k < faces; ++k) {
             const Tet& tt = mesh_.tets[out.star[k]];
             int i = 0;
             while (tt.v[i] != v) ++i;
-            const auto key = key_of(tt.v[kFace[i][0]], tt.v[kFace[i][2]], tt.v[kFace[i][1]]);
-            store(slot_of(key), key, tt.n[i] + 1, k);
+            const Key key = key_of(tt.v[kFace[i][0]], tt.v[kFace[i][1]], tt.v[kFace[i][2]]);
+            FaceSlot& f = table[slot_of(key)];
+            f = FaceSlot{key.outer, key.middle, stamp, tt.n[i] + 1, k};
         }
         used = faces;
         ws.star_hole.assign(faces, kNone);
         ws.boundary.clear();
         ws.stack.clear();
         constexpr std::uint32_t kUnlinked = kNone - 1;
-        // Face j of new tetrahedron t (oriented towards t's vertex j) is a boundary face, a face
-        // of another new tetrahedron, or new: then entered, and queued for wrapping unless it
-        // contains the infinite vertex.
-        auto link_face = [&](std::uint32_t t, int j) {
+        // Face j of new tetrahedron t is a boundary face, a face of another new tetrahedron, or
+        // new: then entered, and queued for wrapping unless it contains the infinite vertex.
+        auto link_face = [&](std::uint32_t t, int j) PROBEPLACE_ALWAYS_INLINE {
             const std::uint32_t a = m.tets[t].v[kFace[j][0]], b = m.tets[t].v[kFace[j][1]],
                                 c = m.tets[t].v[kFace[j][2]];
-            const std::size_t r = slot_of(key_of(a, c, b));  // the tetrahedron across
+            const Key key = key_of(a, b, c);
+            FaceSlot& f = table[slot_of(key)];
             const std::uint32_t slot = (t << 2) | static_cast<std::uint32_t>(j);
-            if (occupied(r)) {
-                const std::uint32_t k = ws.face_star[r];
-                if (k != kNone) {
-                    if (ws.star_hole[k] != kNone)
+            if (f.stamp == stamp) {
+                if (f.star != kNone) {
+                    if (ws.star_hole[f.star] != kNone)
                         throw Error("DelaunayTriangulation: hole face filled twice (vertex " + std::to_string(v) + ")");
-                    ws.star_hole[k] = t;
+                    ws.star_hole[f.star] = t;
                     m.tets[t].n[j] = kNone;
-                    ws.boundary[slot] = ws.face_values[r];
+                    ws.boundary[slot] = f.value;
                     return true;
                 }
-                const std::uint32_t u = ws.face_values[r];
+                const std::uint32_t u = f.value;
                 if (m.tets[u >> 2].n[u & 3u] != kUnlinked)
                     throw Error("DelaunayTriangulation: hole face shared thrice (vertex " + std::to_string(v) + ")");
                 m.tets[t].n[j] = u;
@@ -907,34 +903,57 @@ private:
                 return true;
             }
             if (++used * 2 > capacity) return false;
-            const auto key = key_of(a, b, c);
-            store(slot_of(key), key, slot, kNone);
+            f = FaceSlot{key.outer, key.middle, stamp, slot, kNone};
             m.tets[t].n[j] = kUnlinked;
             if (a != kInfinite && b != kInfinite && c != kInfinite) ws.stack.push_back(slot);
             return true;
         };
         // The tetrahedron on the positive side of face (a, b, c): its apex is the link vertex
         // beyond the face with no other one inside their perturbed circumsphere (the spheres
-        // through a, b, c are ordered, so one pass finds it), or the infinite vertex.
-        auto wrap = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+        // through a, b, c are ordered, so one pass finds it), or the infinite vertex. The face
+        // itself is linked to where it came from without a lookup: the boundary face of star
+        // tetrahedron `star` (from = its external neighbour + 1) or, when star is kNone, face
+        // slot `from` of an earlier new tetrahedron.
+        auto wrap = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c, std::uint32_t star,
+                        std::uint32_t from) {
             std::uint32_t t[4] = {kInfinite, a, c, b};  // kFace[0] = {1, 3, 2}: (a, b, c) faces t[0]
             const PlaneSide side(mesh_.p(a), mesh_.p(b), mesh_.p(c), m.inverse_unit);
+            SphereSide sphere(mesh_.p(a), mesh_.p(b), mesh_.p(c));
             for (const std::uint32_t x : out.link) {
                 if (x == a || x == b || x == c) continue;
-                if (side(mesh_.p(x)) <= 0) continue;
-                if (t[0] == kInfinite || m.perturbed_insphere(t, x) > 0) t[0] = x;
+                const double* px = mesh_.p(x);
+                if (side(px) <= 0) continue;
+                if (t[0] != kInfinite) {
+                    int inside = sphere(px);
+                    if (inside == 0) inside = m.perturbed_insphere(t, x);
+                    if (inside <= 0) continue;
+                }
+                t[0] = x;
+                sphere.set_apex(px);
             }
             const std::uint32_t n = m.allocate();
             Tet& nt = m.tets[n];
+            int source;  // the slot of face (a, b, c) in the new tetrahedron
             if (t[0] == kInfinite) {
                 nt.v[0] = a; nt.v[1] = b; nt.v[2] = c; nt.v[3] = kInfinite;  // kFace[3] = {0, 1, 2}
+                source = 3;
             } else {
                 for (int j = 0; j < 4; ++j) nt.v[j] = t[j];
+                source = 0;
             }
             if (ws.boundary.size() < 4 * (std::size_t(n) + 1)) ws.boundary.resize(4 * (std::size_t(n) + 1), 0);
             for (int j = 0; j < 4; ++j) ws.boundary[4 * std::size_t(n) + j] = 0;
+            const std::uint32_t slot = (n << 2) | static_cast<std::uint32_t>(source);
+            if (star != kNone) {
+                ws.star_hole[star] = n;
+                nt.n[source] = kNone;
+                ws.boundary[slot] = from;
+            } else {
+                nt.n[source] = from;
+                m.tets[from >> 2].n[from & 3u] = slot;
+            }
             for (int j = 0; j < 4; ++j)
-                if (!link_face(n, j)) return false;
+                if (j != source && !link_face(n, j)) return false;
             return true;
         };
         for (std::uint32_t k = 0; k < faces; ++k) {
@@ -944,7 +963,7 @@ private:
             while (tt.v[i] != v) ++i;
             const std::uint32_t a = tt.v[kFace[i][0]], b = tt.v[kFace[i][1]], c = tt.v[kFace[i][2]];
             if (a == kInfinite || b == kInfinite || c == kInfinite) continue;  // met by hull faces
-            if (!wrap(a, b, c)) return false;
+            if (!wrap(a, b, c, k, tt.n[i] + 1)) return false;
             while (!ws.stack.empty()) {
                 const std::uint32_t f = ws.stack.back();
                 ws.stack.pop_back();
@@ -952,7 +971,7 @@ private:
                 const int j = static_cast<int>(f & 3u);
                 if (ft.n[j] != kUnlinked) continue;
                 // the reverse of the face: its positive side is the unfilled one
-                if (!wrap(ft.v[kFace[j][0]], ft.v[kFace[j][2]], ft.v[kFace[j][1]])) return false;
+                if (!wrap(ft.v[kFace[j][0]], ft.v[kFace[j][2]], ft.v[kFace[j][1]], kNone, f)) return false;
             }
         }
         for (std::uint32_t k = 0; k < faces; ++k)

@@ -26,6 +26,14 @@
 #include <cstdint>
 #include <vector>
 
+/// Forces a lambda or function inline where GCC's heuristics leave a hot call (a lambda
+/// called from several places in a loop).
+#if defined(__GNUC__)
+#define PROBEPLACE_ALWAYS_INLINE __attribute__((always_inline))
+#else
+#define PROBEPLACE_ALWAYS_INLINE
+#endif
+
 namespace probeplace {
 namespace detail {
 
@@ -467,6 +475,68 @@ private:
     const double *a_, *b_, *c_;
     double inverse_unit_;
     double m_[3], f_[3];
+};
+
+/// The insphere filter for many queries x against spheres through one face (a, b, c), as gift
+/// wrapping asks it: with a as the origin, the insphere determinant of (a, b, c, d, x) is linear
+/// in x's row (x - a, |x - a|^2), so its four cofactors are computed once per apex d
+/// (set_apex) from the six 2x2 minors of b's and c's rows, computed once per face, and each
+/// query costs one dot product. operator() returns the sign insphere_perturbed(d, a, c, b, x)
+/// has (+1: x inside the sphere) when the filter certifies it, else 0 (exact stages needed).
+///
+/// Error bound (u = 2^-53): every term of the expanded determinant is a product of four
+/// entries, one per row, at most one of them a lift; an entry is a coordinate difference
+/// (relative error <= u) and a lift is a sum of three squares of them (<= gamma_5), so the
+/// inputs perturb each term by at most gamma_8. The evaluation rounds each term at most 9
+/// times (2x2 minor: 2, cofactor: 3, dot product of four: 4). So |computed - exact| <=
+/// gamma_17 * P, P the same expansion over absolute values, which the filter computes
+/// alongside (its own rounding, a factor 1 + gamma_17 at most, nonnegative terms). gamma_17
+/// (1 + gamma_17) < 18u < 2^-48 = 32u, the constant used: a spare factor of almost two.
+class SphereSide {
+public:
+    SphereSide(const double* a, const double* b, const double* c) : a_(a) {
+        double r1[4], r2[4];
+        for (int k = 0; k < 3; ++k) { r1[k] = b[k] - a[k]; r2[k] = c[k] - a[k]; }
+        r1[3] = r1[0] * r1[0] + r1[1] * r1[1] + r1[2] * r1[2];
+        r2[3] = r2[0] * r2[0] + r2[1] * r2[1] + r2[2] * r2[2];
+        int n = 0;
+        for (int p = 0; p < 4; ++p)
+            for (int q = p + 1; q < 4; ++q, ++n) {  // pairs 01 02 03 12 13 23
+                m_[n] = r1[p] * r2[q] - r1[q] * r2[p];
+                pm_[n] = std::fabs(r1[p] * r2[q]) + std::fabs(r1[q] * r2[p]);
+            }
+    }
+    /// The sphere's fourth point (a vertex on the positive side of (a, b, c)).
+    void set_apex(const double* d) {
+        const double r3[4] = {d[0] - a_[0], d[1] - a_[1], d[2] - a_[2], 0.0};
+        const double l = r3[0] * r3[0] + r3[1] * r3[1] + r3[2] * r3[2];
+        const double f[4] = {std::fabs(r3[0]), std::fabs(r3[1]), std::fabs(r3[2]), l};
+        enum { k01, k02, k03, k12, k13, k23 };
+        // 3x3 minors of rows (b, c, d) without column k, expanded along d's row; the
+        // determinant is then -x0 M0 + x1 M1 - x2 M2 + lift M3 (expansion along x's row).
+        w_[0] = -(r3[1] * m_[k23] - r3[2] * m_[k13] + l * m_[k12]);
+        w_[1] = r3[0] * m_[k23] - r3[2] * m_[k03] + l * m_[k02];
+        w_[2] = -(r3[0] * m_[k13] - r3[1] * m_[k03] + l * m_[k01]);
+        w_[3] = r3[0] * m_[k12] - r3[1] * m_[k02] + r3[2] * m_[k01];
+        p_[0] = f[1] * pm_[k23] + f[2] * pm_[k13] + f[3] * pm_[k12];
+        p_[1] = f[0] * pm_[k23] + f[2] * pm_[k03] + f[3] * pm_[k02];
+        p_[2] = f[0] * pm_[k13] + f[1] * pm_[k03] + f[3] * pm_[k01];
+        p_[3] = f[0] * pm_[k12] + f[1] * pm_[k02] + f[2] * pm_[k01];
+    }
+    int operator()(const double* x) const {
+        const double u[3] = {x[0] - a_[0], x[1] - a_[1], x[2] - a_[2]};
+        const double l = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+        const double det = u[0] * w_[0] + u[1] * w_[1] + u[2] * w_[2] + l * w_[3];
+        const double permanent = std::fabs(u[0]) * p_[0] + std::fabs(u[1]) * p_[1] +
+                                 std::fabs(u[2]) * p_[2] + l * p_[3];
+        if (std::fabs(det) > 0x1p-48 * permanent) return kSign * detail::sign_of(det);
+        return 0;
+    }
+
+private:
+    static constexpr int kSign = -1;  // det < 0: x inside (a positively oriented d, a, c, b)
+    const double* a_;
+    double m_[6], pm_[6], w_[4], p_[4];
 };
 
 /// Stage 1 of insphere alone: returns true and sets `sign` when the floating-point filter
