@@ -1,6 +1,9 @@
 // The metric against hand-computed values, and the three defects of the published prototype.
 #include <gtest/gtest.h>
 
+#include <random>
+#include <vector>
+
 #include "probeplace/core.hpp"
 
 using namespace probeplace;
@@ -145,4 +148,75 @@ TEST(Metric, RejectsBadSettings) {
     s = {};
     s.directions = 5000;
     EXPECT_THROW(Metric<SH2>{s}, InputError);
+}
+
+namespace {
+/// The contract's steps in double precision, from the encoding's own reconstruction functions
+/// (radiance<E>, irradiance<E>, mean<E>), for one EP against a set of references.
+template <class E>
+double contract_error(const MetricSettings& s, const std::vector<typename E::Coefficients>& refs,
+                      std::size_t point, const typename E::Coefficients& c) {
+    const auto dirs = s.directions > 0 ? fibonacci_directions(static_cast<std::size_t>(s.directions))
+                                       : std::vector<glm::dvec3>{};
+    auto value = [&](const typename E::Coefficients& x, std::size_t d) {
+        glm::dvec3 v;
+        if (s.directions == 0) v = glm::dvec3(mean<E>(x)) * (s.quantity == Quantity::irradiance ? kPi : 1.0);
+        else v = glm::dvec3(s.quantity == Quantity::irradiance ? irradiance<E>(x, dirs[d]) : radiance<E>(x, dirs[d]));
+        return glm::max(v, glm::dvec3(0.0));
+    };
+    auto ycocg = [](const glm::dvec3& v) {
+        return glm::dvec3(0.25 * v.x + 0.5 * v.y + 0.25 * v.z, 0.5 * v.x - 0.5 * v.z, -0.25 * v.x + 0.5 * v.y - 0.25 * v.z);
+    };
+    const std::size_t samples = s.directions > 0 ? dirs.size() : 1;
+    double luminance = 0;
+    for (const auto& r : refs)
+        for (std::size_t d = 0; d < samples; ++d) luminance += ycocg(value(r, d)).x;
+    const double eps = s.epsilon_fraction * luminance / static_cast<double>(refs.size() * samples);
+    const MetricWeights& w = s.weights;
+    double sum = 0;
+    for (std::size_t d = 0; d < samples; ++d) {
+        const glm::dvec3 r = ycocg(value(refs[point], d)), x = ycocg(value(c, d));
+        sum += (w.luminance * std::fabs(x.x - r.x) + w.co * std::fabs(x.y - r.y) + w.cg * std::fabs(x.z - r.z)) /
+               ((w.luminance + w.co + w.cg) * std::max(r.x, eps));
+    }
+    return sum;
+}
+
+template <class E>
+void check_against_contract(std::uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(-0.4f, 0.4f);
+    std::vector<typename E::Coefficients> refs(6), cands(6);
+    for (std::size_t i = 0; i < refs.size(); ++i)
+        for (int k = 0; k < E::kCount; ++k) {
+            const float dc = k == 0 ? 1.5f : 0.0f;  // mostly positive fields, some clamped lobes
+            refs[i][k] = glm::vec3(dc) + glm::vec3(u(rng), u(rng), u(rng));
+            cands[i][k] = refs[i][k] + glm::vec3(u(rng), u(rng), u(rng)) * 0.5f;
+        }
+    for (const int directions : {32, 17, 64, 0})
+        for (const Quantity q : {Quantity::irradiance, Quantity::radiance}) {
+            MetricSettings s;
+            s.weights = {0.2, 0.5, 0.3};
+            s.directions = directions;
+            s.quantity = q;
+            Metric<E> m(s);
+            m.set_reference(refs.data(), refs.size());
+            for (std::size_t i = 0; i < refs.size(); ++i) {
+                // The reference against itself: exactly zero (the candidate's samples are
+                // computed exactly as the stored reference samples were).
+                EXPECT_EQ(m.point_error(i, refs[i]), 0.0) << E::kName << " " << directions;
+                const double expected = contract_error<E>(s, refs, i, cands[i]);
+                EXPECT_NEAR(m.point_error(i, cands[i]), expected, 1e-5 * expected + 1e-9)
+                    << E::kName << " directions " << directions << " point " << i;
+            }
+        }
+}
+}  // namespace
+
+// point_error (its 32-direction path unrolled, the others generic, the average mode) against
+// the contract evaluated independently in double precision.
+TEST(Metric, PointErrorFollowsTheContractInEveryMode) {
+    check_against_contract<SH2>(1);
+    check_against_contract<SH3>(2);
+    check_against_contract<AmbientCube>(3);
 }

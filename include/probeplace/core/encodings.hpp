@@ -334,12 +334,28 @@ public:
     }
     std::size_t size() const { return count_; }
     const std::vector<glm::dvec3>& directions() const { return directions_; }
+    /// The basis values of quantity q, coefficient-major: entry (k, d) at [k * size() + d].
+    const float* matrix(Quantity q) const {
+        return q == Quantity::radiance ? radiance_.data() : irradiance_.data();
+    }
 
     /// Writes the quantity in every direction to r[D], g[D], b[D] (distinct buffers).
     void evaluate(const typename E::Coefficients& c, Quantity q, float* PROBEPLACE_RESTRICT r,
                   float* PROBEPLACE_RESTRICT g, float* PROBEPLACE_RESTRICT b) const {
+        evaluate_fixed<0>(c, q, r, g, b);
+    }
+    /// evaluate() for a basis of exactly N directions (N = 0: any), so that the loops unroll.
+    /// Out of line: one body per N, so that every caller (the metric's stored reference samples
+    /// and its candidates) gets bit-identical values. Inlined, GCC contracted the multiply-adds
+    /// differently per call site, and a reference differed from itself in the last bit.
+    template <std::size_t N>
+#if defined(__GNUC__)
+    __attribute__((noinline))
+#endif
+    void evaluate_fixed(const typename E::Coefficients& c, Quantity q, float* PROBEPLACE_RESTRICT r,
+                        float* PROBEPLACE_RESTRICT g, float* PROBEPLACE_RESTRICT b) const {
         const float* PROBEPLACE_RESTRICT m = q == Quantity::radiance ? radiance_.data() : irradiance_.data();
-        const std::size_t n = count_;
+        const std::size_t n = N > 0 ? N : count_;
         {
             const float cr = c[0].x, cg = c[0].y, cb = c[0].z;
             for (std::size_t d = 0; d < n; ++d) {

@@ -104,7 +104,8 @@ public:
     void sample(const Coefficients& c, float* y, float* co, float* cg) const {
         float r[MetricSettings::kMaxDirections], g[MetricSettings::kMaxDirections],
             b[MetricSettings::kMaxDirections];
-        evaluate_rgb(c, r, g, b);
+        if (settings_.directions == 32) basis_.template evaluate_fixed<32>(c, settings_.quantity, r, g, b);
+        else evaluate_rgb(c, r, g, b);
         for (std::size_t d = 0; d < samples_; ++d) {
             const float rr = std::max(r[d], 0.0f), gg = std::max(g[d], 0.0f),
                         bb = std::max(b[d], 0.0f);
@@ -139,19 +140,35 @@ public:
 
     /// Sum of e over the samples of EP `point` for candidate coefficients c.
     double point_error(std::size_t point, const Coefficients& c) const {
-        alignas(64) float r[MetricSettings::kMaxDirections], g[MetricSettings::kMaxDirections],
-            b[MetricSettings::kMaxDirections];
-        evaluate_rgb(c, r, g, b);
+        // The default 32 directions with the count known at compile time, so that the loops
+        // unroll (the same operations in the same order, so the same result).
+        if (settings_.directions == 32) return error_of<32>(point, c);
+        return error_of<0>(point, c);
+    }
+
+    /// Converts a sum of point_error values over all EPs into the global error E in percent.
+    double to_percent(double error_sum) const {
+        return points_ == 0 ? 0.0 : 100.0 * error_sum / static_cast<double>(points_ * samples_);
+    }
+
+private:
+    /// point_error over N directions (0: samples_ of them, or the average mode).
+    template <std::size_t N>
+    double error_of(std::size_t point, const Coefficients& c) const {
+        constexpr std::size_t kSize = N > 0 ? N : MetricSettings::kMaxDirections;
+        alignas(64) float r[kSize], g[kSize], b[kSize];
+        if constexpr (N > 0) basis_.template evaluate_fixed<N>(c, settings_.quantity, r, g, b);
+        else evaluate_rgb(c, r, g, b);
         const float* PROBEPLACE_RESTRICT row = reference_.data() + point * samples_ * 4;
         const float* PROBEPLACE_RESTRICT ry = row;
         const float* PROBEPLACE_RESTRICT rco = row + samples_;
         const float* PROBEPLACE_RESTRICT rcg = row + 2 * samples_;
         const float* PROBEPLACE_RESTRICT inv = row + 3 * samples_;
         const float wy = wy_, wco = wco_, wcg = wcg_;
-        const std::size_t n = samples_;
+        const std::size_t n = N > 0 ? N : samples_;
         // First every sample's term (a branch-free elementwise loop that vectorises), then eight
         // interleaved partial sums: a fixed summation order, so results are deterministic.
-        alignas(64) float term[MetricSettings::kMaxDirections];
+        alignas(64) float term[kSize];
         for (std::size_t i = 0; i < n; ++i) {
             const float rr = clamp_negative(r[i]), gg = clamp_negative(g[i]), bb = clamp_negative(b[i]);
             const float y = 0.25f * rr + 0.5f * gg + 0.25f * bb;
@@ -170,12 +187,6 @@ public:
         return sum;
     }
 
-    /// Converts a sum of point_error values over all EPs into the global error E in percent.
-    double to_percent(double error_sum) const {
-        return points_ == 0 ? 0.0 : 100.0 * error_sum / static_cast<double>(points_ * samples_);
-    }
-
-private:
     /// max(x, 0) on the bits (negative -> +0): compilers vectorise it without fast-math, unlike
     /// std::max on floats. Same result as std::max(x, 0.0f) up to the sign of zero.
     static float clamp_negative(float x) {
