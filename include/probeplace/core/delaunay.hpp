@@ -307,7 +307,8 @@ public:
         return perturbed_insphere_exact(v, qid);
     }
 
-private:
+    /// perturbed_insphere without its filter, for callers whose own filter just failed on the
+    /// same determinant (the filter would fail too).
     // Out of line, so that the filter in front of it is inlined into the conflict tests.
 #if defined(__GNUC__)
     __attribute__((noinline))
@@ -331,7 +332,6 @@ private:
         return parity ? -entry.sign : entry.sign;
     }
 
-public:
     /// Inserts vertex `id`; returns kNone on success or the id of an existing vertex at the same
     /// position. When vertex_tet is given, it is updated for every vertex of the new tetrahedra.
     std::uint32_t insert(std::uint32_t id, std::uint32_t hint, std::uint32_t* vertex_tet) {
@@ -925,7 +925,7 @@ private:
                 if (side(px) <= 0) continue;
                 if (t[0] != kInfinite) {
                     int inside = sphere(px);
-                    if (inside == 0) inside = m.perturbed_insphere(t, x);
+                    if (inside == 0) inside = m.perturbed_insphere_exact(t, x);
                     if (inside <= 0) continue;
                 }
                 t[0] = x;
