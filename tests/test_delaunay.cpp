@@ -331,7 +331,9 @@ TEST(Delaunay, TrialRemovalIsExactlyWhatRemovalDoes) {
             if (std::find(t.begin(), t.end(), kInfinite) == t.end()) predicted.push_back(t);
         std::vector<std::uint32_t> link;
         dt.link(v, link);
-        EXPECT_EQ(link, trial.link);
+        std::vector<std::uint32_t> trial_link = trial.link;  // in discovery order
+        std::sort(trial_link.begin(), trial_link.end());
+        EXPECT_EQ(link, trial_link);
         dt.commit(trial);
         // After the commit, the tetrahedra that are new are exactly the predicted ones.
         std::vector<test::Tet> after = test::canonical(dt.tetrahedra()), created;

@@ -498,7 +498,10 @@ public:
         std::uint32_t vertex = kNone;
         std::uint64_t generation = 0;
         std::vector<std::uint32_t> star;  ///< tetrahedra incident to the vertex (to be deleted)
-        std::vector<std::uint32_t> link;  ///< finite vertices adjacent to it, ascending
+        /// Finite vertices adjacent to it, in the star's breadth-first order (a function of the
+        /// mesh, so deterministic; unsorted, as nothing needs them sorted: sorting was 1% of a
+        /// trial). link() gives them ascending.
+        std::vector<std::uint32_t> link;
         bool on_hull = false;             ///< whether the vertex is on the convex hull
         std::vector<std::array<std::uint32_t, 4>> tet_vertices;   ///< new tetrahedra
         /// Per new tetrahedron and face: kLocal | (local << 2 | face) for another new one, or
@@ -999,7 +1002,7 @@ private:
     }
 
     /// star() and link_of_star() with the workspace's stamped marks instead of searches (same
-    /// star order: the same breadth-first traversal).
+    /// star order: the same breadth-first traversal; the link in order of discovery).
     void gather_star_and_link(std::uint32_t v, Workspace& ws, Removal& out) const {
         if (ws.tet_mark.size() < mesh_.tets.size()) ws.tet_mark.resize(mesh_.tets.size(), 0);
         if (ws.vertex_mark.size() < live_.size()) ws.vertex_mark.resize(live_.size(), 0);
@@ -1035,7 +1038,6 @@ private:
                 }
             }
         }
-        std::sort(out.link.begin(), out.link.end());
     }
 
     void link_of_star(std::uint32_t v, const std::vector<std::uint32_t>& s,
@@ -1107,7 +1109,7 @@ private:
 
     void fill_weights(const std::uint32_t* v, const double* q, Location& loc) const {
         std::uint32_t ids[4] = {v[0], v[1], v[2], v[3]};
-        std::sort(ids, ids + 4);
+        detail::sort_ids<4>(ids);
         for (int i = 0; i < 4; ++i) loc.vertices[i] = ids[i];
         const double* c = xyz_.data();
         detail::barycentric(c + 3 * std::size_t(ids[0]), c + 3 * std::size_t(ids[1]),
@@ -1120,7 +1122,7 @@ private:
         const int k = detail::TetMesh::infinite_index(tt);
         std::uint32_t ids[3] = {tt.v[detail::kFace[k][0]], tt.v[detail::kFace[k][1]],
                                 tt.v[detail::kFace[k][2]]};
-        std::sort(ids, ids + 3);
+        detail::sort_ids<3>(ids);
         const double* c = xyz_.data();
         double w[3];
         const double d2 = detail::closest_on_triangle(c + 3 * std::size_t(ids[0]), c + 3 * std::size_t(ids[1]),

@@ -229,7 +229,7 @@ private:
     }
     static void fix_apex(const std::uint32_t* v, Location& loc) {
         std::uint32_t ids[4] = {v[0], v[1], v[2], v[3]};
-        std::sort(ids, ids + 4);
+        detail::sort_ids<4>(ids);
         double w[4] = {0, 0, 0, 0};
         for (int j = 0; j < 4; ++j)
             for (int k = 0; k < 4; ++k)

@@ -17,6 +17,24 @@ namespace detail {
 /// their positive side. For an infinite tetrahedron the same table gives its faces.
 inline constexpr int kFace[4][3] = {{1, 3, 2}, {0, 2, 3}, {0, 3, 1}, {0, 1, 2}};
 
+/// Sorts n = 3 or 4 ids ascending with a fixed network of min/max exchanges: no branches (the
+/// order of a tetrahedron's or triangle's ids is data, and std::sort's insertion sort
+/// mispredicted on it for every located point).
+template <int N>
+inline void sort_ids(std::uint32_t* v) {
+    static_assert(N == 3 || N == 4, "networks for 3 and 4 ids");
+    auto exchange = [v](int i, int j) {
+        const std::uint32_t lo = std::min(v[i], v[j]), hi = std::max(v[i], v[j]);
+        v[i] = lo;
+        v[j] = hi;
+    };
+    if constexpr (N == 4) {
+        exchange(0, 1); exchange(2, 3); exchange(0, 2); exchange(1, 3); exchange(1, 2);
+    } else {
+        exchange(0, 1); exchange(1, 2); exchange(0, 1);
+    }
+}
+
 inline std::uint64_t splitmix64(std::uint64_t x) {
     x += 0x9E3779B97F4A7C15ull;
     x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
