@@ -273,6 +273,39 @@ TEST(Delaunay, LargerRemovalMatchesFreshBuild) {
     }
 }
 
+// A vertex whose link has more than 64 vertices (gift wrapping then iterates the link itself
+// instead of a 64-bit set): the centre of integer points on x^2 + y^2 + z^2 = 50 (84 of them,
+// all cospherical, so every apex choice is a perturbed tie) and of 150 random points on a
+// sphere. The trial must be what a fresh build without the centre gives.
+TEST(Delaunay, RemovalWithALinkOfMoreThan64VerticesMatchesAFreshBuild) {
+    std::vector<glm::dvec3> shell;
+    for (int x = -8; x <= 8; ++x)
+        for (int y = -8; y <= 8; ++y)
+            for (int z = -8; z <= 8; ++z)
+                if (x * x + y * y + z * z == 50) shell.push_back({double(x), double(y), double(z)});
+    std::vector<glm::dvec3> round;
+    std::mt19937 rng(17);
+    std::normal_distribution<double> n(0.0, 1.0);
+    for (int i = 0; i < 150; ++i) {
+        const glm::dvec3 d(n(rng), n(rng), n(rng));
+        round.push_back(glm::normalize(d) * 3.0);
+    }
+    for (auto p : {shell, round}) {
+        const std::size_t outer = p.size();
+        p.push_back({0.0, 0.0, 0.0});  // the centre, last
+        DelaunayTriangulation dt;
+        dt.build(p.data(), p.size());
+        const auto centre = static_cast<std::uint32_t>(outer);
+        std::vector<std::uint32_t> link;
+        dt.link(centre, link);
+        ASSERT_GT(link.size(), 64u);
+        ASSERT_FALSE(dt.is_extreme(centre));
+        dt.remove(centre);
+        EXPECT_EQ(check(dt).error, "") << outer;
+        EXPECT_EQ(test::canonical(dt.tetrahedra()), fresh_build(dt)) << outer;
+    }
+}
+
 // What the simplifier's per-worker replicas rely on: a copy outlives its original (its mesh
 // reads its own coordinates; ASan would catch a dangling read), and a trial made on one copy
 // commits onto another with the same result, tetrahedron indices included.

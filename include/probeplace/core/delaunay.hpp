@@ -85,6 +85,17 @@ inline int log2_of(std::size_t power_of_two) {
     return bits;
 }
 
+/// Index of the lowest set bit of a nonzero word.
+inline int lowest_bit(std::uint64_t x) {
+#if defined(__GNUC__)
+    return __builtin_ctzll(x);
+#else
+    int i = 0;
+    while (!((x >> i) & 1u)) ++i;
+    return i;
+#endif
+}
+
 /// The subset of std::vector's interface that the insertion loops use, for id lists, with
 /// push_back small enough to stay inline (GCC outlined std::vector::push_back there: one call
 /// per conflict tetrahedron, boundary face and new tetrahedron).
@@ -316,12 +327,20 @@ public:
     int perturbed_insphere_exact(const std::uint32_t* v, std::uint32_t qid) const {
         const double* q = p(qid);
         std::uint32_t ids[5] = {v[0], v[1], v[2], v[3], qid};
+        // Sorted by a nine-exchange network without branches (an insertion sort mispredicted on
+        // most calls); each exchange made is a transposition, so their count gives the parity.
         int parity = 0;
-        for (int i = 1; i < 5; ++i)
-            for (int j = i; j > 0 && ids[j] < ids[j - 1]; --j) { std::swap(ids[j], ids[j - 1]); parity ^= 1; }
+        constexpr int kNetwork[9][2] = {{0, 1}, {3, 4}, {2, 4}, {2, 3}, {0, 3}, {0, 2}, {1, 4}, {1, 3}, {1, 2}};
+        for (const auto& e : kNetwork) {
+            const std::uint32_t x = ids[e[0]], y = ids[e[1]];
+            parity ^= x > y ? 1 : 0;
+            ids[e[0]] = std::min(x, y);
+            ids[e[1]] = std::max(x, y);
+        }
         if (cache_.empty()) cache_.assign(kCacheSize, CacheEntry{});
-        std::uint64_t h = 0;
-        for (const std::uint32_t id : ids) h = splitmix64(h ^ id);
+        const std::uint64_t h = splitmix64(
+            splitmix64((static_cast<std::uint64_t>(ids[0]) << 32 | ids[1]) ^
+                       splitmix64(static_cast<std::uint64_t>(ids[2]) << 32 | ids[3])) ^ ids[4]);
         CacheEntry& entry = cache_[h & (kCacheSize - 1)];
         if (!(entry.sign != kUnset && std::equal(ids, ids + 5, entry.ids))) {
             std::copy(ids, ids + 5, entry.ids);
@@ -532,6 +551,10 @@ public:
         // Stamped marks over the main mesh's tetrahedra and vertices (star and link gathering
         // in time linear in the star's size).
         std::vector<std::uint32_t> tet_mark, vertex_mark;
+        /// Links of up to 64 vertices: their coordinates, contiguous in link order, and each
+        /// link vertex's index in the link (valid for the current trial's link only).
+        std::vector<double> link_xyz;
+        std::vector<std::uint32_t> link_index;
         std::uint32_t mark = 0;
     };
 
@@ -868,6 +891,20 @@ private:
         };
         const std::size_t faces = out.star.size();
         if (faces * 2 > capacity) return false;
+        const std::size_t link_size = out.link.size();
+        const bool small_link = link_size <= 64;
+        const std::uint64_t all_of_link = link_size >= 64 ? ~std::uint64_t(0) : (std::uint64_t(1) << link_size) - 1;
+        if (small_link) {
+            if (ws.link_index.size() < live_.size()) ws.link_index.resize(live_.size());
+            ws.link_xyz.resize(3 * link_size);
+            for (std::uint32_t i = 0; i < link_size; ++i) {
+                ws.link_index[out.link[i]] = i;
+                const double* q = mesh_.p(out.link[i]);
+                for (int k = 0; k < 3; ++k) ws.link_xyz[3 * i + k] = q[k];
+            }
+        }
+        const std::uint32_t* const link = out.link.data();
+        const double* const link_xyz = ws.link_xyz.data();
         for (std::uint32_t k = 0; k < faces; ++k) {
             const Tet& tt = mesh_.tets[out.star[k]];
             int i = 0;
@@ -922,17 +959,30 @@ private:
             std::uint32_t t[4] = {kInfinite, a, c, b};  // kFace[0] = {1, 3, 2}: (a, b, c) faces t[0]
             const PlaneSide side(mesh_.p(a), mesh_.p(b), mesh_.p(c), m.inverse_unit);
             SphereSide sphere(mesh_.p(a), mesh_.p(b), mesh_.p(c));
-            for (const std::uint32_t x : out.link) {
-                if (x == a || x == b || x == c) continue;
-                const double* px = mesh_.p(x);
-                if (side(px) <= 0) continue;
+            auto consider = [&](std::uint32_t x, const double* px) PROBEPLACE_ALWAYS_INLINE {
+                if (side(px) <= 0) return;
                 if (t[0] != kInfinite) {
                     int inside = sphere(px);
                     if (inside == 0) inside = m.perturbed_insphere_exact(t, x);
-                    if (inside <= 0) continue;
+                    if (inside <= 0) return;
                 }
                 t[0] = x;
                 sphere.set_apex(px);
+            };
+            if (small_link) {
+                // The link less a, b and c as a bit set: no per-candidate test of which of the
+                // three it is (data-dependent branches that mispredicted often).
+                std::uint64_t rest = all_of_link & ~((std::uint64_t(1) << ws.link_index[a]) |
+                                                     (std::uint64_t(1) << ws.link_index[b]) |
+                                                     (std::uint64_t(1) << ws.link_index[c]));
+                while (rest != 0) {
+                    const int i = detail::lowest_bit(rest);
+                    rest &= rest - 1;
+                    consider(link[i], link_xyz + 3 * i);
+                }
+            } else {
+                for (const std::uint32_t x : out.link)
+                    if (x != a && x != b && x != c) consider(x, mesh_.p(x));
             }
             const std::uint32_t n = m.allocate();
             Tet& nt = m.tets[n];
