@@ -210,3 +210,24 @@ TYPED_TEST(EncodingTest, BlendIsLinear) {
     blend<TypeParam>(probes, w, 2, out);
     for (int k = 0; k < TypeParam::kCount; ++k) EXPECT_FLOAT_EQ(out[k].y, 0.25f * k + 0.75f);
 }
+
+TYPED_TEST(EncodingTest, MeanReadsOnlyItsLeadingCoefficients) {
+    // The simplifier's average mode blends only the first mean_count coefficients; the mean must
+    // not depend on the others (NaN there would show), and must equal the quadrature mean of the
+    // reconstructed radiance (the independent oracle).
+    using E = TypeParam;
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(-1.0f, 2.0f);
+    for (int trial = 0; trial < 20; ++trial) {
+        typename E::Coefficients c{};
+        for (auto& x : c) x = glm::vec3(u(rng), u(rng), u(rng));
+        typename E::Coefficients partial = c;
+        for (int k = mean_count<E>::value; k < E::kCount; ++k) partial[k] = glm::vec3(std::nanf(""));
+        const glm::vec3 m = mean<E>(c), mp = mean<E>(partial);
+        for (int ch = 0; ch < 3; ++ch) EXPECT_EQ(m[ch], mp[ch]) << trial;
+        glm::dvec3 q(0.0);
+        test::sphere_quadrature(200, [&](const glm::dvec3& d, double w) { q += w * glm::dvec3(radiance<E>(c, d)); });
+        q /= 4.0 * kPi;
+        for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(m[ch], q[ch], 1e-4) << trial;
+    }
+}

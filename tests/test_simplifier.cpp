@@ -98,7 +98,9 @@ void eager_equals_exhaustive(const char* name) {
             const Scene s = random_scene(seed, 40 + rng() % 41, 200 + rng() % 301);
             MetricSettings ms;
             ms.weights = chroma ? MetricWeights::chrominance_preset() : MetricWeights::luminance_preset();
-            ms.directions = 16;
+            // Seeds 5, 10, 15 and 20 in average mode (the queue blends the DC terms alone there,
+            // the exhaustive reference all coefficients).
+            ms.directions = seed % 5 == 0 ? 0 : 16;
             SimplifySettings ss;
             ss.target_fraction = 0.5;
             ss.tolerance_percent = -1;

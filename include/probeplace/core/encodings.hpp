@@ -11,6 +11,7 @@
 ///   static void basis(const glm::dvec3& unit_dir, double* out);  // kCount basis values
 ///   static double irradiance_factor(int k);         // radiance -> irradiance, per coefficient
 ///   static double mean_factor(int k);               // coefficient k's mean over the sphere
+///   static constexpr int kMeanCount;                // optional: mean_factor is 0 from here on
 ///   static void finish_projection(const Moments&, Coefficients&);  // moments -> coefficients
 ///   // Moments = std::array<glm::dvec3, kCount>: projections accumulate in double precision
 /// };
@@ -95,6 +96,7 @@ struct SphericalHarmonics {
         return l == 0 ? kPi : (l == 1 ? 2.0 * kPi / 3.0 : kPi / 4.0);
     }
     static double mean_factor(int k) { return k == 0 ? 0.28209479177387814347 : 0.0; }
+    static constexpr int kMeanCount = 1;  // the mean is the DC term's
     /// Orthonormal basis: the moments are the coefficients.
     static void finish_projection(const std::array<glm::dvec3, kCount>& m, Coefficients& c) {
         for (int k = 0; k < kCount; ++k) c[k] = glm::vec3(m[k]);
@@ -242,11 +244,20 @@ glm::vec3 irradiance(const typename E::Coefficients& c, const glm::dvec3& n) {
     return glm::vec3(sum);
 }
 
-/// Mean radiance over the sphere. The mean irradiance over all normals is pi times this.
+/// How many leading coefficients the sphere mean reads: E::kMeanCount when the encoding
+/// declares it (its mean_factor is 0 beyond), else all kCount.
+template <class E, class = void>
+struct mean_count : std::integral_constant<int, E::kCount> {};
+template <class E>
+struct mean_count<E, std::void_t<decltype(E::kMeanCount)>> : std::integral_constant<int, E::kMeanCount> {};
+
+/// Mean radiance over the sphere. The mean irradiance over all normals is pi times this. Reads
+/// only the first mean_count<E> coefficients (the terms skipped are zeros, so the sum is the
+/// same; callers that need the mean alone may leave the others unset).
 template <class E>
 glm::vec3 mean(const typename E::Coefficients& c) {
     glm::dvec3 sum(0.0);
-    for (int k = 0; k < E::kCount; ++k) sum += E::mean_factor(k) * glm::dvec3(c[k]);
+    for (int k = 0; k < mean_count<E>::value; ++k) sum += E::mean_factor(k) * glm::dvec3(c[k]);
     return glm::vec3(sum);
 }
 

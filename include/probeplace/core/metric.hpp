@@ -138,11 +138,16 @@ public:
         }
     }
 
+    /// Whether point_error reads only the first mean_count<E> coefficients of c (average mode):
+    /// callers may then blend just those.
+    bool reads_mean_only() const { return settings_.directions == 0; }
+
     /// Sum of e over the samples of EP `point` for candidate coefficients c.
     double point_error(std::size_t point, const Coefficients& c) const {
         // The default 32 directions with the count known at compile time, so that the loops
         // unroll (the same operations in the same order, so the same result).
         if (settings_.directions == 32) return error_of<32>(point, c);
+        if (settings_.directions == 0) return mean_error(point, c);
         return error_of<0>(point, c);
     }
 
@@ -185,6 +190,19 @@ private:
         double sum = 0.0;
         for (std::size_t l = 0; l < kLanes; ++l) sum += lane[l];
         return sum;
+    }
+
+    /// error_of in average mode, its one sample without the loops: the same operations in the
+    /// same order (a lone term plus seven zero lanes is the term), so the same result.
+    double mean_error(std::size_t point, const Coefficients& c) const {
+        float r, g, b;
+        evaluate_rgb(c, &r, &g, &b);
+        const float* row = reference_.data() + point * 4;  // one sample: Y, Co, Cg, 1/max(Y, eps)
+        const float rr = clamp_negative(r), gg = clamp_negative(g), bb = clamp_negative(b);
+        const float y = 0.25f * rr + 0.5f * gg + 0.25f * bb;
+        const float co = 0.5f * rr - 0.5f * bb;
+        const float cg = 0.5f * gg - 0.25f * rr - 0.25f * bb;
+        return row[3] * (wy_ * std::fabs(y - row[0]) + wco_ * std::fabs(co - row[1]) + wcg_ * std::fabs(cg - row[2]));
     }
 
     /// max(x, 0) on the bits (negative -> +0): compilers vectorise it without fast-math, unlike

@@ -100,14 +100,17 @@ struct CompensatedSum {
     double value() const { return sum + carry; }
 };
 
-template <class E, class C>
+/// The blend of the first `Count` coefficients (all by default; the others are left as they
+/// were: each output component depends on its own input components alone).
+template <class E, class C, int Count = E::kCount>
 void blend_influences(const typename E::Coefficients* probes, const std::uint32_t* ids,
                       const float* weights, typename E::Coefficients& out) {
     // On the coefficients as one flat float array (the same operations in the same order as
     // per-component vec3 arithmetic, but a loop that vectorises: half of the blend's
     // instructions on SH3).
-    constexpr int n = 3 * E::kCount;
-    static_assert(sizeof(typename E::Coefficients) == n * sizeof(float), "packed RGB coefficients");
+    static_assert(sizeof(typename E::Coefficients) == 3 * E::kCount * sizeof(float), "packed RGB coefficients");
+    static_assert(Count >= 1 && Count <= E::kCount, "coefficient count");
+    constexpr int n = 3 * Count;
     float sum[n] = {};
     for (int i = 0; i < C::kInfluences; ++i) {
         if (ids[i] == 0xFFFFFFFFu || weights[i] == 0.0f) continue;
@@ -396,7 +399,8 @@ private:
         if (!connectivity.trial_removal(p, ws, s.trial)) return s.cost;
         s.errors.resize(s.trial.affected_count());
         detail::CompensatedSum delta;
-        Coefficients c;
+        Coefficients c{};  // zeroed once: in average mode only the leading ones are blended
+        const bool mean_only = metric_.reads_mean_only();
         for (std::size_t i = 0; i < s.trial.affected_count(); ++i) {
             const std::uint32_t e = s.trial.point(i);
             const std::uint32_t* ids = s.trial.probes(i);
@@ -405,7 +409,9 @@ private:
             if (memo[slot].matches(e, ids, weights)) {
                 s.errors[i] = memo[slot].error;
             } else {
-                detail::blend_influences<E, C>(probes_, ids, weights, c);
+                // Average mode reads the mean alone: the DC term's blend, for SH a ninth of it.
+                if (mean_only) detail::blend_influences<E, C, mean_count<E>::value>(probes_, ids, weights, c);
+                else detail::blend_influences<E, C>(probes_, ids, weights, c);
                 s.errors[i] = metric_.point_error(e, c);
                 MemoEntry entry;
                 entry.point = e;
