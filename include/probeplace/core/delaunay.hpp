@@ -151,6 +151,16 @@ constexpr HullAdjacency hull_adjacency() {
 }
 inline constexpr HullAdjacency kHullAdjacency = hull_adjacency();
 
+/// The walk's face orders: kWalkOrder[entry][rotation] lists the faces of a tetrahedron to test
+/// when it was entered by face `entry` (the other three, in one of four orders), or all four,
+/// rotated, when entry = 4 (no entry face).
+inline constexpr std::uint8_t kWalkOrder[5][4][4] = {
+    {{1, 2, 3, 0}, {2, 3, 1, 0}, {3, 1, 2, 0}, {1, 3, 2, 0}},
+    {{0, 2, 3, 1}, {2, 3, 0, 1}, {3, 0, 2, 1}, {0, 3, 2, 1}},
+    {{0, 1, 3, 2}, {1, 3, 0, 2}, {3, 0, 1, 2}, {0, 3, 1, 2}},
+    {{0, 1, 2, 3}, {1, 2, 0, 3}, {2, 0, 1, 3}, {0, 2, 1, 3}},
+    {{0, 1, 2, 3}, {1, 2, 3, 0}, {2, 3, 0, 1}, {3, 0, 1, 2}}};
+
 /// The tetrahedral mesh with incremental Bowyer-Watson insertion; the main triangulation is one,
 /// and so is each trial removal's scratch mesh (a hole's tetrahedra, built by gift wrapping with
 /// its predicates and walked by its point location). Vertex ids index `xyz`.
@@ -243,14 +253,17 @@ public:
     /// Visibility walk from `hint` to a tetrahedron containing q: a finite one (closed) or an
     /// infinite one whose hull face has q strictly on its outer side; or kNone when q is beyond
     /// a face without a neighbour (a trial removal's hole, which need not be convex).
-    std::uint32_t walk(const double* q, std::uint32_t hint) const {
+    /// `known`: a face of `hint` that q is known not to be strictly beyond (0-3), so its test
+    /// is skipped; 4 when there is none.
+    std::uint32_t walk(const double* q, std::uint32_t hint, unsigned known = 4) const {
         std::uint32_t t = hint;
-        if (t >= tets.size() || dead[t]) t = last;
+        if (t >= tets.size() || dead[t]) { t = last; known = 4; }
         {
             const int k = infinite_index(tets[t]);
-            if (k >= 0) t = tets[t].n[k] >> 2;
+            if (k >= 0) { t = tets[t].n[k] >> 2; known = 4; }
         }
-        std::uint32_t previous = kNone;
+        // The face the walk came in by (q is strictly on its inner side: not tested).
+        unsigned entry = known;
         // Face order rotates pseudo-randomly (avoids cycling on degenerate inputs) but is a
         // function of q alone, so results never depend on addresses or history.
         std::uint64_t bits[3];
@@ -260,7 +273,10 @@ public:
         for (std::size_t step = 0; step < limit; ++step) {
             const Tet& tt = tets[t];
             if (infinite_index(tt) >= 0) return t;
-            const int start = static_cast<int>(rotation & 3u);
+            // The faces to test, from a table by entry face and rotation: skipping the entry
+            // face inside the loop was a data-dependent branch that mispredicted often.
+            const std::uint8_t* const order = kWalkOrder[entry][rotation & 3u];
+            const int count = entry < 4 ? 3 : 4;
             rotation = rotation * 6364136223846793005ull + 1442695040888963407ull;
             // Faces the filter cannot decide (q on or next to their plane: constantly, on grids)
             // get the exact test only if no other face leads on.
@@ -269,29 +285,28 @@ public:
             // A face without a neighbour (the boundary of a trial removal's hole) never leads on;
             // q beyond one means q is not in the region the walk can reach from here.
             bool blocked = false;
-            for (int j = 0; j < 4 && next == kNone; ++j) {
-                const int i = (start + j) & 3;
-                if ((tt.n[i] >> 2) == previous) continue;
+            for (int j = 0; j < count && next == kNone; ++j) {
+                const int i = order[j];
                 int s = 0;
                 if (!orient3d_decided(p(tt.v[kFace[i][0]]), p(tt.v[kFace[i][1]]), p(tt.v[kFace[i][2]]), q, s))
                     undecided |= 1u << i;
                 else if (s < 0 && tt.n[i] == kNone)
                     blocked = true;
                 else if (s < 0)
-                    next = tt.n[i] >> 2;
+                    next = tt.n[i];
             }
-            for (int j = 0; j < 4 && next == kNone && undecided != 0; ++j) {
-                const int i = (start + j) & 3;
+            for (int j = 0; j < count && next == kNone && undecided != 0; ++j) {
+                const int i = order[j];
                 if (((undecided >> i) & 1u) &&
                     detail::orient3d_lattice_exact(p(tt.v[kFace[i][0]]), p(tt.v[kFace[i][1]]), p(tt.v[kFace[i][2]]), q,
                                                    inverse_unit) < 0) {
                     if (tt.n[i] == kNone) blocked = true;
-                    else next = tt.n[i] >> 2;
+                    else next = tt.n[i];
                 }
             }
             if (next == kNone) return blocked ? kNone : t;
-            previous = t;
-            t = next;
+            entry = next & 3u;
+            t = next >> 2;
         }
         throw Error("DelaunayTriangulation: point location walk did not terminate");
     }
@@ -331,12 +346,7 @@ public:
         // most calls); each exchange made is a transposition, so their count gives the parity.
         int parity = 0;
         constexpr int kNetwork[9][2] = {{0, 1}, {3, 4}, {2, 4}, {2, 3}, {0, 3}, {0, 2}, {1, 4}, {1, 3}, {1, 2}};
-        for (const auto& e : kNetwork) {
-            const std::uint32_t x = ids[e[0]], y = ids[e[1]];
-            parity ^= x > y ? 1 : 0;
-            ids[e[0]] = std::min(x, y);
-            ids[e[1]] = std::max(x, y);
-        }
+        for (const auto& e : kNetwork) parity ^= static_cast<int>(detail::exchange_ids(ids[e[0]], ids[e[1]]));
         if (cache_.empty()) cache_.assign(kCacheSize, CacheEntry{});
         const std::uint64_t h = splitmix64(
             splitmix64((static_cast<std::uint64_t>(ids[0]) << 32 | ids[1]) ^
@@ -546,7 +556,8 @@ public:
         std::uint32_t stamp = 0;  // faces[h].stamp != stamp marks an empty slot (no clearing)
         std::vector<std::uint32_t> boundary;  // per scratch tet face: external neighbour + 1, or 0
         /// Per star tetrahedron (Removal::star order): the hole tetrahedron of the scratch mesh
-        /// behind its face opposite the vertex; a walk hint for the points that were inside it.
+        /// behind its face opposite the vertex, as (tetrahedron << 2 | index of that face); a
+        /// walk hint for the points that were inside it, which are not beyond that face.
         std::vector<std::uint32_t> star_hole;
         // Stamped marks over the main mesh's tetrahedra and vertices (star and link gathering
         // in time linear in the star's size).
@@ -879,7 +890,7 @@ private:
             std::uint32_t middle;
         };
         auto key_of = [](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
-            const std::uint32_t lo = std::min(a, std::min(b, c)), hi = std::max(a, std::max(b, c));
+            const std::uint32_t lo = detail::min_id(a, detail::min_id(b, c)), hi = detail::max_id(a, detail::max_id(b, c));
             return Key{(static_cast<std::uint64_t>(lo) << 32) | hi, a ^ b ^ c ^ lo ^ hi};
         };
         // The slot holding key, or the empty slot where it would go.
@@ -915,7 +926,8 @@ private:
         }
         used = faces;
         ws.star_hole.assign(faces, kNone);
-        ws.boundary.clear();
+        // ws.boundary is not cleared: each new tetrahedron zeroes its four entries (growing it per
+        // tetrahedron called std::vector's fill-insert once each: 2% of a trial).
         ws.stack.clear();
         constexpr std::uint32_t kUnlinked = kNone - 1;
         // Face j of new tetrahedron t is a boundary face, a face of another new tetrahedron, or
@@ -930,7 +942,7 @@ private:
                 if (f.star != kNone) {
                     if (ws.star_hole[f.star] != kNone)
                         throw Error("DelaunayTriangulation: hole face filled twice (vertex " + std::to_string(v) + ")");
-                    ws.star_hole[f.star] = t;
+                    ws.star_hole[f.star] = slot;
                     m.tets[t].n[j] = kNone;
                     ws.boundary[slot] = f.value;
                     return true;
@@ -994,11 +1006,11 @@ private:
                 for (int j = 0; j < 4; ++j) nt.v[j] = t[j];
                 source = 0;
             }
-            if (ws.boundary.size() < 4 * (std::size_t(n) + 1)) ws.boundary.resize(4 * (std::size_t(n) + 1), 0);
+            if (ws.boundary.size() < 4 * (std::size_t(n) + 1)) ws.boundary.resize(8 * (std::size_t(n) + 1), 0);
             for (int j = 0; j < 4; ++j) ws.boundary[4 * std::size_t(n) + j] = 0;
             const std::uint32_t slot = (n << 2) | static_cast<std::uint32_t>(source);
             if (star != kNone) {
-                ws.star_hole[star] = n;
+                ws.star_hole[star] = slot;
                 nt.n[source] = kNone;
                 ws.boundary[slot] = from;
             } else {

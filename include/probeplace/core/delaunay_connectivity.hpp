@@ -122,11 +122,14 @@ public:
     /// modifying anything. Returns false when the probe is dead or extreme.
     bool trial_removal(std::uint32_t probe, Workspace& ws, Trial& trial) const {
         trial.probe = kNone;
-        trial.points.clear();
-        if (!triangulation_.trial_removal(probe, ws.triangulation, trial.removal)) return false;
+        if (!triangulation_.trial_removal(probe, ws.triangulation, trial.removal)) {
+            trial.points.clear();
+            return false;
+        }
         trial.probe = probe;
         const std::vector<std::uint32_t>& star = trial.removal.star;
-        // Sized once, then filled by index (push_back per field and EP was a tenth of a trial).
+        // Sized once, then filled by index (push_back per field and EP was a tenth of a trial);
+        // not cleared first, so a resize fills only what grows.
         std::size_t affected = 0;
         for (const std::uint32_t t : star)
             for (std::uint32_t e = head_[t]; e != kNone; e = node_[e].next) ++affected;
@@ -139,22 +142,22 @@ public:
         std::size_t i = 0;
         const detail::TetMesh& m = ws.triangulation.mesh;  // the hole's tetrahedra alone
         const std::uint32_t hole = static_cast<std::uint32_t>(m.tets.size());
-        ws.hull_candidates.clear();
-        for (std::uint32_t s = 0; s < hole; ++s)
-            if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) ws.hull_candidates.push_back(s);
+        ws.hull_candidates.clear();  // the hole's infinite tetrahedra, gathered when first needed
+        bool hull_gathered = false;
         // Every scratch tetrahedron is in the hole; the walk returns kNone where the hole's
         // boundary stops it, and locate_in then searches the hole.
         const auto in_hole = [](std::uint32_t) { return true; };
         for (std::size_t k = 0; k < star.size(); ++k) {
             // The EPs of a star tetrahedron start their walks in the hole tetrahedron behind
             // its outer face (they were between that face and the removed probe).
-            const std::uint32_t hint = ws.triangulation.star_hole[k];
+            const std::uint32_t hint = ws.triangulation.star_hole[k] >> 2;
+            const unsigned known = ws.triangulation.star_hole[k] & 3u;  // the star's face
             for (std::uint32_t e = head_[star[k]]; e != kNone; e = node_[e].next) {
                 const double* q = xyz_.data() + 3 * std::size_t(e);
                 Location loc;
                 std::array<std::uint32_t, 3> face{kNone, kNone, kNone};
                 if (!node_[e].clamped) {
-                    loc = triangulation_.locate_in(m, q, m.walk(q, hint), in_hole);
+                    loc = triangulation_.locate_in(m, q, m.walk(q, hint, known), in_hole);
                 } else if (face_[e][0] != probe && face_[e][1] != probe && face_[e][2] != probe) {
                     // The hull face stays; only the tetrahedron behind it is new.
                     loc.clamped = true;
@@ -176,6 +179,11 @@ public:
                     // The fourth vertex (weight 0) is the new tetrahedron's apex.
                     fix_apex(m.tets[loc.tet].v, loc);
                 } else {
+                    if (!hull_gathered) {
+                        for (std::uint32_t s = 0; s < hole; ++s)
+                            if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) ws.hull_candidates.push_back(s);
+                        hull_gathered = true;
+                    }
                     loc = triangulation_.clamp_among(m, q, ws.hull_candidates.data(),
                                                      ws.hull_candidates.size());
                     face = clamped_face(loc);

@@ -17,17 +17,32 @@ namespace detail {
 /// their positive side. For an infinite tetrahedron the same table gives its faces.
 inline constexpr int kFace[4][3] = {{1, 3, 2}, {0, 2, 3}, {0, 3, 1}, {0, 1, 2}};
 
+/// Orders a and b (a <= b after) without a branch, and returns whether they were swapped. GCC
+/// compiles std::min and std::max on integers to compare-and-jump here, which mispredicts on
+/// data-dependent orders; a mask of the comparison does not.
+inline std::uint32_t exchange_ids(std::uint32_t& a, std::uint32_t& b) {
+    const std::uint32_t x = a, y = b;
+    const std::uint32_t swapped = static_cast<std::uint32_t>(x > y);
+    const std::uint32_t d = (x ^ y) & (0u - swapped);
+    a = x ^ d;
+    b = y ^ d;
+    return swapped;
+}
+/// Branch-free min and max of two ids (see exchange_ids).
+inline std::uint32_t min_id(std::uint32_t a, std::uint32_t b) {
+    return b ^ ((a ^ b) & (0u - static_cast<std::uint32_t>(a < b)));
+}
+inline std::uint32_t max_id(std::uint32_t a, std::uint32_t b) {
+    return a ^ ((a ^ b) & (0u - static_cast<std::uint32_t>(a < b)));
+}
+
 /// Sorts n = 3 or 4 ids ascending with a fixed network of min/max exchanges: no branches (the
 /// order of a tetrahedron's or triangle's ids is data, and std::sort's insertion sort
 /// mispredicted on it for every located point).
 template <int N>
 inline void sort_ids(std::uint32_t* v) {
     static_assert(N == 3 || N == 4, "networks for 3 and 4 ids");
-    auto exchange = [v](int i, int j) {
-        const std::uint32_t lo = std::min(v[i], v[j]), hi = std::max(v[i], v[j]);
-        v[i] = lo;
-        v[j] = hi;
-    };
+    auto exchange = [v](int i, int j) { exchange_ids(v[i], v[j]); };
     if constexpr (N == 4) {
         exchange(0, 1); exchange(2, 3); exchange(0, 2); exchange(1, 3); exchange(1, 2);
     } else {
