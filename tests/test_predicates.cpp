@@ -398,3 +398,59 @@ TEST(Predicates, SphereSideFilterNeverContradictsTheExactInsphere) {
     EXPECT_GT(declined_zero, 3000);            // exactly cospherical sets reach the exact stage
     EXPECT_GT(generic_certified, generic * 99 / 100);  // and generic ones almost never do
 }
+
+// PlaneSide::classify (gift wrapping's side test for a whole link at once) against the 128-bit
+// integer orientation: a point flagged positive is on the positive side, one left unflagged
+// and not unsure is not; unsure ones are settled by exact(). Lattice inputs with many points
+// exactly on the face's plane (the grid case) and generic ones, up to 64 points per call.
+TEST(Predicates, PlaneSideClassifyAgreesWithTheIntegerOrientation) {
+    std::mt19937_64 rng(17);
+    const double unit = std::ldexp(1.0, -30);
+    int positives = 0, unsure_total = 0, coplanar = 0;
+    for (int trial = 0; trial < 3000; ++trial) {
+        const bool grid = trial % 2 == 0;
+        std::uniform_int_distribution<long> u(grid ? -3 : -(1L << 28), grid ? 3 : (1L << 28));
+        long face[3][3];
+        for (auto& p : face)
+            for (auto& x : p) x = u(rng);
+        const std::size_t n = 1 + rng() % 64;
+        std::vector<long> pts(3 * n);
+        for (auto& x : pts) x = u(rng);
+        double fd[3][3];
+        for (int a = 0; a < 3; ++a)
+            for (int k = 0; k < 3; ++k) fd[a][k] = static_cast<double>(face[a][k]) * unit;
+        std::vector<double> xs(n), ys(n), zs(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            xs[i] = static_cast<double>(pts[3 * i]) * unit;
+            ys[i] = static_cast<double>(pts[3 * i + 1]) * unit;
+            zs[i] = static_cast<double>(pts[3 * i + 2]) * unit;
+        }
+        const PlaneSide side(fd[0], fd[1], fd[2], 1.0 / unit);
+        std::uint64_t positive = 0, unsure = 0;
+        side.classify(xs.data(), ys.data(), zs.data(), n, &positive, &unsure);
+        if (n < 64) {
+            ASSERT_EQ((positive | unsure) >> n, 0u);
+        }
+        ASSERT_EQ(positive & unsure, 0u);
+        for (std::size_t i = 0; i < n; ++i) {
+            // operator() and exact() take (a, x, b, c): x on the positive side of face (a, b, c)
+            const int oracle = orient_oracle(face[0], &pts[3 * i], face[1], face[2]);
+            const double x[3] = {xs[i], ys[i], zs[i]};
+            const bool is_positive = (positive >> i) & 1u, is_unsure = (unsure >> i) & 1u;
+            if (is_positive) {
+                ASSERT_EQ(oracle, 1) << trial << " " << i;
+            } else if (!is_unsure) {
+                ASSERT_NE(oracle, 1) << trial << " " << i;
+            } else {
+                ASSERT_EQ(side.exact(x), oracle) << trial << " " << i;
+            }
+            ASSERT_EQ(side(x), oracle) << trial << " " << i;  // the one-point form agrees
+            positives += is_positive;
+            unsure_total += is_unsure;
+            coplanar += oracle == 0;
+        }
+    }
+    EXPECT_GT(positives, 10000);
+    EXPECT_GT(coplanar, 1000);      // the grid trials put many points on the plane
+    EXPECT_GE(unsure_total, coplanar);  // and those are always left to exact()
+}

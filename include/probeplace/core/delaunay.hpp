@@ -562,8 +562,9 @@ public:
         // Stamped marks over the main mesh's tetrahedra and vertices (star and link gathering
         // in time linear in the star's size).
         std::vector<std::uint32_t> tet_mark, vertex_mark;
-        /// Links of up to 64 vertices: their coordinates, contiguous in link order, and each
-        /// link vertex's index in the link (valid for the current trial's link only).
+        /// Links of up to 64 vertices: their coordinates, contiguous in link order (x, y, z per
+        /// vertex, then all x, all y and all z), and each link vertex's index in the link
+        /// (valid for the current trial's link only).
         std::vector<double> link_xyz;
         std::vector<std::uint32_t> link_index;
         std::uint32_t mark = 0;
@@ -907,15 +908,21 @@ private:
         const std::uint64_t all_of_link = link_size >= 64 ? ~std::uint64_t(0) : (std::uint64_t(1) << link_size) - 1;
         if (small_link) {
             if (ws.link_index.size() < live_.size()) ws.link_index.resize(live_.size());
-            ws.link_xyz.resize(3 * link_size);
+            ws.link_xyz.resize(6 * link_size);
             for (std::uint32_t i = 0; i < link_size; ++i) {
                 ws.link_index[out.link[i]] = i;
                 const double* q = mesh_.p(out.link[i]);
-                for (int k = 0; k < 3; ++k) ws.link_xyz[3 * i + k] = q[k];
+                for (int k = 0; k < 3; ++k) {
+                    ws.link_xyz[3 * i + k] = q[k];
+                    ws.link_xyz[(3 + k) * link_size + i] = q[k];
+                }
             }
         }
         const std::uint32_t* const link = out.link.data();
         const double* const link_xyz = ws.link_xyz.data();
+        const double* const link_x = link_xyz + 3 * link_size;  // then the same coordinates
+        const double* const link_y = link_x + link_size;        // as three arrays
+        const double* const link_z = link_y + link_size;
         for (std::uint32_t k = 0; k < faces; ++k) {
             const Tet& tt = mesh_.tets[out.star[k]];
             int i = 0;
@@ -971,8 +978,8 @@ private:
             std::uint32_t t[4] = {kInfinite, a, c, b};  // kFace[0] = {1, 3, 2}: (a, b, c) faces t[0]
             const PlaneSide side(mesh_.p(a), mesh_.p(b), mesh_.p(c), m.inverse_unit);
             SphereSide sphere(mesh_.p(a), mesh_.p(b), mesh_.p(c));
+            // x is beyond the face (a, b, c).
             auto consider = [&](std::uint32_t x, const double* px) PROBEPLACE_ALWAYS_INLINE {
-                if (side(px) <= 0) return;
                 if (t[0] != kInfinite) {
                     int inside = sphere(px);
                     if (inside == 0) inside = m.perturbed_insphere_exact(t, x);
@@ -984,17 +991,29 @@ private:
             if (small_link) {
                 // The link less a, b and c as a bit set: no per-candidate test of which of the
                 // three it is (data-dependent branches that mispredicted often).
-                std::uint64_t rest = all_of_link & ~((std::uint64_t(1) << ws.link_index[a]) |
-                                                     (std::uint64_t(1) << ws.link_index[b]) |
-                                                     (std::uint64_t(1) << ws.link_index[c]));
-                while (rest != 0) {
-                    const int i = detail::lowest_bit(rest);
-                    rest &= rest - 1;
+                // Which of them are beyond the face, all at once and without branches (whether
+                // one is, is the question half of them answer each way); the exact test only
+                // for those the filter leaves unsure.
+                const std::uint64_t rest = all_of_link & ~((std::uint64_t(1) << ws.link_index[a]) |
+                                                           (std::uint64_t(1) << ws.link_index[b]) |
+                                                           (std::uint64_t(1) << ws.link_index[c]));
+                std::uint64_t beyond = 0, unsure = 0;
+                side.classify(link_x, link_y, link_z, link_size, &beyond, &unsure);
+                beyond &= rest;
+                unsure &= rest;
+                while (unsure != 0) {
+                    const int i = detail::lowest_bit(unsure);
+                    unsure &= unsure - 1;
+                    if (side.exact(link_xyz + 3 * i) > 0) beyond |= std::uint64_t(1) << i;
+                }
+                while (beyond != 0) {
+                    const int i = detail::lowest_bit(beyond);
+                    beyond &= beyond - 1;
                     consider(link[i], link_xyz + 3 * i);
                 }
             } else {
                 for (const std::uint32_t x : out.link)
-                    if (x != a && x != b && x != c) consider(x, mesh_.p(x));
+                    if (x != a && x != b && x != c && side(mesh_.p(x)) > 0) consider(x, mesh_.p(x));
             }
             const std::uint32_t n = m.allocate();
             Tet& nt = m.tets[n];

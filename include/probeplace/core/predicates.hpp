@@ -468,7 +468,26 @@ public:
         const double det = u[0] * m_[0] - u[1] * m_[1] + u[2] * m_[2];
         const double permanent = std::fabs(u[0]) * f_[0] + std::fabs(u[1]) * f_[1] + std::fabs(u[2]) * f_[2];
         if (std::fabs(det) > detail::kOrientBound * permanent) return detail::sign_of(det);
-        return detail::orient3d_lattice_exact(a_, x, b_, c_, inverse_unit_);
+        return exact(x);
+    }
+    /// The exact sign, for points the filter leaves unsure.
+    int exact(const double* x) const { return detail::orient3d_lattice_exact(a_, x, b_, c_, inverse_unit_); }
+    /// The filter of operator() for n <= 64 points given as coordinate arrays, without
+    /// branches: bit i of *positive is set when point i is certainly on the positive side, of
+    /// *unsure when only exact() can tell.
+    void classify(const double* xs, const double* ys, const double* zs, std::size_t n,
+                  std::uint64_t* positive, std::uint64_t* unsure) const {
+        std::uint64_t pos = 0, uns = 0;
+        for (std::size_t i = 0; i < n; ++i) {
+            const double u[3] = {xs[i] - a_[0], ys[i] - a_[1], zs[i] - a_[2]};
+            const double det = u[0] * m_[0] - u[1] * m_[1] + u[2] * m_[2];
+            const double permanent = std::fabs(u[0]) * f_[0] + std::fabs(u[1]) * f_[1] + std::fabs(u[2]) * f_[2];
+            const std::uint64_t certain = std::fabs(det) > detail::kOrientBound * permanent ? 1u : 0u;
+            pos |= (certain & (det > 0.0 ? 1u : 0u)) << i;  // & not &&: no branch
+            uns |= (certain ^ 1u) << i;
+        }
+        *positive = pos;
+        *unsure = uns;
     }
 
 private:
