@@ -174,13 +174,8 @@ private:
         // First every sample's term (a branch-free elementwise loop that vectorises), then eight
         // interleaved partial sums: a fixed summation order, so results are deterministic.
         alignas(64) float term[kSize];
-        for (std::size_t i = 0; i < n; ++i) {
-            const float rr = clamp_negative(r[i]), gg = clamp_negative(g[i]), bb = clamp_negative(b[i]);
-            const float y = 0.25f * rr + 0.5f * gg + 0.25f * bb;
-            const float co = 0.5f * rr - 0.5f * bb;
-            const float cg = 0.5f * gg - 0.25f * rr - 0.25f * bb;
-            term[i] = inv[i] * (wy * std::fabs(y - ry[i]) + wco * std::fabs(co - rco[i]) + wcg * std::fabs(cg - rcg[i]));
-        }
+        for (std::size_t i = 0; i < n; ++i)
+            term[i] = sample_error(r[i], g[i], b[i], ry[i], rco[i], rcg[i], inv[i], wy, wco, wcg);
         constexpr std::size_t kLanes = 8;
         float lane[kLanes] = {};
         std::size_t d = 0;
@@ -198,11 +193,18 @@ private:
         float r, g, b;
         evaluate_rgb(c, &r, &g, &b);
         const float* row = reference_.data() + point * 4;  // one sample: Y, Co, Cg, 1/max(Y, eps)
+        return sample_error(r, g, b, row[0], row[1], row[2], row[3], wy_, wco_, wcg_);
+    }
+
+    /// e of one sample before the weight-sum normalisation: the candidate's (r, g, b), clamped
+    /// and in YCoCg, against the reference's (Y, Co, Cg) and 1 / max(Y, eps).
+    static float sample_error(float r, float g, float b, float ry, float rco, float rcg, float inv,
+                              float wy, float wco, float wcg) {
         const float rr = clamp_negative(r), gg = clamp_negative(g), bb = clamp_negative(b);
         const float y = 0.25f * rr + 0.5f * gg + 0.25f * bb;
         const float co = 0.5f * rr - 0.5f * bb;
         const float cg = 0.5f * gg - 0.25f * rr - 0.25f * bb;
-        return row[3] * (wy_ * std::fabs(y - row[0]) + wco_ * std::fabs(co - row[1]) + wcg_ * std::fabs(cg - row[2]));
+        return inv * (wy * std::fabs(y - ry) + wco * std::fabs(co - rco) + wcg * std::fabs(cg - rcg));
     }
 
     /// max(x, 0) on the bits (negative -> +0): compilers vectorise it without fast-math, unlike

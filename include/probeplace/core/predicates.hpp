@@ -464,10 +464,8 @@ public:
         f_[2] = std::fabs(v[0] * w[1]) + std::fabs(v[1] * w[0]);
     }
     int operator()(const double* x) const {
-        const double u[3] = {x[0] - a_[0], x[1] - a_[1], x[2] - a_[2]};
-        const double det = u[0] * m_[0] - u[1] * m_[1] + u[2] * m_[2];
-        const double permanent = std::fabs(u[0]) * f_[0] + std::fabs(u[1]) * f_[1] + std::fabs(u[2]) * f_[2];
-        if (std::fabs(det) > detail::kOrientBound * permanent) return detail::sign_of(det);
+        double det;
+        if (filter(x[0], x[1], x[2], det)) return detail::sign_of(det);
         return exact(x);
     }
     /// The exact sign, for points the filter leaves unsure.
@@ -479,10 +477,8 @@ public:
                   std::uint64_t* positive, std::uint64_t* unsure) const {
         std::uint64_t pos = 0, uns = 0;
         for (std::size_t i = 0; i < n; ++i) {
-            const double u[3] = {xs[i] - a_[0], ys[i] - a_[1], zs[i] - a_[2]};
-            const double det = u[0] * m_[0] - u[1] * m_[1] + u[2] * m_[2];
-            const double permanent = std::fabs(u[0]) * f_[0] + std::fabs(u[1]) * f_[1] + std::fabs(u[2]) * f_[2];
-            const std::uint64_t certain = std::fabs(det) > detail::kOrientBound * permanent ? 1u : 0u;
+            double det;
+            const std::uint64_t certain = filter(xs[i], ys[i], zs[i], det) ? 1u : 0u;
             pos |= (certain & (det > 0.0 ? 1u : 0u)) << i;  // & not &&: no branch
             uns |= (certain ^ 1u) << i;
         }
@@ -491,6 +487,14 @@ public:
     }
 
 private:
+    /// The determinant of (a, x, b, c) in floating point, into det; whether the filter certifies its sign.
+    bool filter(double x, double y, double z, double& det) const {
+        const double u[3] = {x - a_[0], y - a_[1], z - a_[2]};
+        det = u[0] * m_[0] - u[1] * m_[1] + u[2] * m_[2];
+        const double permanent = std::fabs(u[0]) * f_[0] + std::fabs(u[1]) * f_[1] + std::fabs(u[2]) * f_[2];
+        return std::fabs(det) > detail::kOrientBound * permanent;
+    }
+
     const double *a_, *b_, *c_;
     double inverse_unit_;
     double m_[3], f_[3];
