@@ -141,6 +141,36 @@ TEST(Cli, EvaluateAgreesWithTheLibrary) {
     }
 }
 
+TEST(Cli, KNearestWithAnyKMatchesTheLibrarysClassForThatK) {
+    // The tool compiles one k-nearest class for every k; its removal order must be that of
+    // KNearestConnectivity<3> (the EPs in the tool's spatial order, as the library's caller).
+    const ProbeSet in = read_probe_set(dense());
+    ASSERT_EQ(run("simplify " + dense() + " -o " + path("k3.json") + " --report " + path("k3_report.json") +
+                  " --connectivity knn:3 --target-fraction 0.4 --tolerance -1 --directions 16").code, 0);
+    const auto order = spatial_order(in.evaluation_points.data(), in.evaluation_points.size());
+    std::vector<glm::vec3> points;
+    for (const auto e : order) points.push_back(in.evaluation_points[e]);
+    KNearestConnectivity<3> c;
+    c.build(in.positions.data(), in.positions.size());
+    c.attach_points(points.data(), points.size());
+    std::vector<SH2::Coefficients> probes(in.positions.size());
+    for (std::size_t i = 0; i < probes.size(); ++i)
+        for (int k = 0; k < 4; ++k) probes[i][k] = {in.coefficients[i * 12 + 3 * k], in.coefficients[i * 12 + 3 * k + 1], in.coefficients[i * 12 + 3 * k + 2]};
+    const auto ref = interpolate_points<SH2>(c, probes.data());
+    MetricSettings ms;
+    ms.weights = MetricWeights::luminance_preset();  // the tool's default criterion
+    ms.directions = 16;
+    Metric<SH2> metric(ms);
+    metric.set_reference(ref.data(), ref.size());
+    SimplifySettings ss;
+    ss.target_fraction = 0.4;
+    ss.tolerance_percent = -1;
+    const RemovalRecord expected = Simplifier<SH2, KNearestConnectivity<3>>(c, probes.data(), metric).run(ss);
+    const json rep = load(path("k3_report.json"));
+    EXPECT_EQ(rep["removal_order"].get<std::vector<std::uint32_t>>(), expected.order);
+    EXPECT_NEAR(rep["error_after_removal"].back().get<double>(), expected.error_after.back(), 1e-9);
+}
+
 TEST(Cli, BadInputFailsCleanlyWithoutOutput) {
     const json good = load(dense());
     auto variant = [&](const std::string& name, const std::function<void(json&)>& edit) {
@@ -176,7 +206,8 @@ TEST(Cli, BadInputFailsCleanlyWithoutOutput) {
     EXPECT_EQ(read_file(path("old.json")), "old contents");
     // Bad arguments.
     EXPECT_NE(run("simplify " + dense() + " -o " + path("o.json") + " --criterion sparkle").code, 0);
-    EXPECT_NE(run("simplify " + dense() + " -o " + path("o.json") + " --connectivity knn:5").code, 0);
+    for (const char* conn : {"knn:0", "knn:9", "knn:", "knn:4x", "delaunay2"})
+        EXPECT_NE(run("simplify " + dense() + " -o " + path("o.json") + " --connectivity " + conn).code, 0) << conn;
     EXPECT_NE(run("simplify " + dense() + " -o " + path("o.json") + " --directions 0").code, 0);
     EXPECT_FALSE(exists(path("o.json")));
 }

@@ -97,12 +97,34 @@ json coefficients_json(const typename E::Coefficients& c) {
     return row;
 }
 
-/// Builds connectivity C over probes `ids` (ascending) with points attached.
+/// The tool's k-nearest connectivity: one class for every k in [1, kMaxNeighbours], k chosen at
+/// run time (a class per k made the tool's build several minutes longer; the results are bit
+/// for bit those of KNearestConnectivity<k>).
+constexpr int kMaxNeighbours = 8;
+using KNearest = pp::KNearestConnectivity<kMaxNeighbours>;
+
+/// k of a "knn:K" connectivity option (K in 1..kMaxNeighbours), 0 for "delaunay"; `option`
+/// names the option in the error message.
+inline int neighbours_of(const std::string& connectivity, const char* option = "--connectivity") {
+    if (connectivity == "delaunay") return 0;
+    if (connectivity.rfind("knn:", 0) == 0) {
+        const std::string k = connectivity.substr(4);
+        char* end = nullptr;
+        const long n = std::strtol(k.c_str(), &end, 10);
+        if (!k.empty() && *end == '\0' && n >= 1 && n <= kMaxNeighbours) return static_cast<int>(n);
+    }
+    throw pp::InputError(std::string(option) + ": expected delaunay or knn:K with K in 1.." +
+                         std::to_string(kMaxNeighbours) + ", got \"" + connectivity + "\"");
+}
+
+/// Builds connectivity C over probes `ids` (ascending) with points attached. `neighbours` is
+/// the k of the k-nearest connectivity (required for it; unused by Delaunay).
 template <class C>
 struct Builder {
     const std::vector<glm::vec3>* positions;
     const std::vector<glm::vec3>* points;
     double lattice = 0.0;
+    int neighbours = 0;
     void operator()(const std::vector<std::uint32_t>& ids, C& out) const {
         std::vector<glm::vec3> q;
         q.reserve(ids.size());
@@ -112,6 +134,8 @@ struct Builder {
             o.lattice = lattice;
             out.build(q.data(), q.size(), o);
         } else {
+            if (neighbours < 1) throw pp::Error("Builder: the k of the k-nearest connectivity is not set");
+            out.set_neighbour_count(neighbours);
             out.build(q.data(), q.size());
         }
         out.attach_points(points->data(), points->size());

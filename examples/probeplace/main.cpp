@@ -72,7 +72,7 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
     const auto ep_order = pp::spatial_order(in.evaluation_points.data(), in.evaluation_points.size());
     std::vector<glm::vec3> points(ep_order.size());
     for (std::size_t i = 0; i < ep_order.size(); ++i) points[i] = in.evaluation_points[ep_order[i]];
-    Builder<C> builder{&in.positions, &points, 0.0};
+    Builder<C> builder{&in.positions, &points, 0.0, neighbours_of(o.connectivity)};
     C connectivity;
     std::vector<std::uint32_t> all(in.positions.size());
     for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
@@ -98,7 +98,7 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
     if (!o.validation.empty()) {
         validation = read_points(o.validation, in.encoding);
         C dense;
-        Builder<C>{&in.positions, &validation.points, builder.lattice}(all, dense);
+        Builder<C>{&in.positions, &validation.points, builder.lattice, builder.neighbours}(all, dense);
         const auto vref = validation.reference.empty() ? pp::interpolate_points<E>(dense, probes.data())
                                                        : unflatten<E>(validation.reference);
         validation_metric = std::make_unique<pp::Metric<E>>(ms);
@@ -138,7 +138,7 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
     json validation_error = nullptr;
     if (validation_metric) {
         C v;
-        Builder<C>{&in.positions, &validation.points, builder.lattice}(kept, v);
+        Builder<C>{&in.positions, &validation.points, builder.lattice, builder.neighbours}(kept, v);
         validation_error = pp::global_error<E>(v, kept_probes.data(), *validation_metric);
     }
 
@@ -209,7 +209,7 @@ int evaluate(const Options& o, const pp::ProbeSet& in) {
     C connectivity;
     std::vector<std::uint32_t> all(in.positions.size());
     for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
-    Builder<C>{&in.positions, &points.points, 0.0}(all, connectivity);
+    Builder<C>{&in.positions, &points.points, 0.0, neighbours_of(o.connectivity)}(all, connectivity);
     const pp::MetricSettings ms = metric_settings(o);
     const std::vector<glm::dvec3> dirs = pp::fibonacci_directions(ms.directions > 0 ? std::size_t(ms.directions) : 0);
     const auto values = pp::interpolate_points<E>(connectivity, probes.data());
@@ -253,7 +253,7 @@ int error(const Options& o, const pp::ProbeSet& in) {
     std::vector<typename E::Coefficients> reference;
     if (dense.reference.empty()) {
         C d;
-        Builder<C>{&dense.positions, &dense.evaluation_points, 0.0}(all_dense, d);
+        Builder<C>{&dense.positions, &dense.evaluation_points, 0.0, neighbours_of(o.connectivity)}(all_dense, d);
         const auto dp = unflatten<E>(dense.coefficients);
         reference = pp::interpolate_points<E>(d, dp.data());
     } else {
@@ -262,7 +262,7 @@ int error(const Options& o, const pp::ProbeSet& in) {
     pp::Metric<E> metric(metric_settings(o));
     metric.set_reference(reference.data(), reference.size());
     C c;
-    Builder<C>{&in.positions, &dense.evaluation_points, 0.0}(all, c);
+    Builder<C>{&in.positions, &dense.evaluation_points, 0.0, neighbours_of(o.connectivity)}(all, c);
     const auto probes = unflatten<E>(in.coefficients);
     const double e = pp::global_error<E>(c, probes.data(), metric);
     std::printf("error_percent %.9g\n", e);
@@ -278,17 +278,8 @@ int dispatch_command(const std::string& command, const Options& o, const pp::Pro
 
 template <class E>
 int dispatch_connectivity(const std::string& command, const Options& o, const pp::ProbeSet& in, double t) {
-    if (o.connectivity == "delaunay") return dispatch_command<E, pp::DelaunayConnectivity>(command, o, in, t);
-    if (o.connectivity.rfind("knn:", 0) == 0) {
-        const std::string k = o.connectivity.substr(4);
-        if (k == "1") return dispatch_command<E, pp::KNearestConnectivity<1>>(command, o, in, t);
-        if (k == "2") return dispatch_command<E, pp::KNearestConnectivity<2>>(command, o, in, t);
-        if (k == "3") return dispatch_command<E, pp::KNearestConnectivity<3>>(command, o, in, t);
-        if (k == "4") return dispatch_command<E, pp::KNearestConnectivity<4>>(command, o, in, t);
-        if (k == "6") return dispatch_command<E, pp::KNearestConnectivity<6>>(command, o, in, t);
-        if (k == "8") return dispatch_command<E, pp::KNearestConnectivity<8>>(command, o, in, t);
-    }
-    throw pp::InputError("--connectivity: expected delaunay or knn:K with K in 1,2,3,4,6,8, got \"" + o.connectivity + "\"");
+    if (neighbours_of(o.connectivity) == 0) return dispatch_command<E, pp::DelaunayConnectivity>(command, o, in, t);
+    return dispatch_command<E, KNearest>(command, o, in, t);
 }
 
 int run_on_probes(const std::string& command, const Options& o) {
@@ -347,7 +338,7 @@ void add_metric_options(CLI::App* c, Options& o) {
     c->add_option("--weights", o.weights, "custom weights wY,wCo,wCg (overrides --criterion)");
     c->add_option("--quantity", o.quantity, "irradiance or radiance")->capture_default_str();
     c->add_option("--directions", o.directions, "sample directions N, or average")->capture_default_str();
-    c->add_option("--connectivity", o.connectivity, "delaunay or knn:K")->capture_default_str();
+    c->add_option("--connectivity", o.connectivity, "delaunay or knn:K (K in 1..8)")->capture_default_str();
 }
 
 }  // namespace
@@ -403,7 +394,7 @@ int main(int argc, char** argv) {
     run_cmd->add_option("--eps", r.eps, "evaluation points")->capture_default_str();
     run_cmd->add_option("--validation-eps", r.validation_eps, "validation EPs (measured, never optimised)")->capture_default_str();
     run_cmd->add_option("--encoding", r.encoding, "sh2, sh3 or ambient_cube")->capture_default_str();
-    run_cmd->add_option("--connectivity", r.connectivity, "delaunay, knn:4 or knn:8")->capture_default_str();
+    run_cmd->add_option("--connectivity", r.connectivity, "delaunay or knn:K (K in 1..8)")->capture_default_str();
     run_cmd->add_option("--criterion", r.criterion, "luminance or chrominance")->capture_default_str();
     auto* run_count = run_cmd->add_option("--target-count", r.target_count, "stop when this many probes remain");
     run_cmd->add_option("--target-fraction", r.target_fraction, "stop at this fraction of the dense set")->excludes(run_count);

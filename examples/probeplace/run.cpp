@@ -112,7 +112,7 @@ void draw_views(const pp::Scene& scene, const std::vector<glm::vec3>& dense, con
 /// irradiance (facing up) and the metric's per-point error between them.
 template <class E, class C>
 void draw_slices(const Setup& s, const std::vector<std::uint32_t>& all, const std::vector<std::uint32_t>& kept,
-                 const std::vector<typename E::Coefficients>& probes, double lattice, const pp::MetricSettings& ms,
+                 const std::vector<typename E::Coefficients>& probes, double lattice, int neighbours, const pp::MetricSettings& ms,
                  float exposure, const std::string& path) {
     pp::PlacementBox b = s.volumes[0];
     for (const auto& v : s.volumes) {
@@ -126,8 +126,8 @@ void draw_slices(const Setup& s, const std::vector<std::uint32_t>& all, const st
     std::vector<glm::vec3> points;
     for (int j = 0; j < nz; ++j)
         for (int i = 0; i < nx; ++i) points.push_back({b.min.x + (i + 0.5f) * step, y, b.min.z + (j + 0.5f) * step});
-    const auto dense = interpolate<E, C>(s.dense.positions, all, probes, points, lattice);
-    const auto simple = interpolate<E, C>(s.dense.positions, kept, probes, points, lattice);
+    const auto dense = interpolate<E, C>(s.dense.positions, all, probes, points, lattice, neighbours);
+    const auto simple = interpolate<E, C>(s.dense.positions, kept, probes, points, lattice, neighbours);
     pp::Metric<E> metric(ms);
     metric.set_reference(dense.data(), dense.size());
     std::vector<double> error(points.size());
@@ -183,7 +183,7 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
     for (std::uint32_t i = 0; i < n; ++i) all[i] = i;
 
     stages.begin("simplify");
-    Builder<C> builder{&s.dense.positions, &s.dense.evaluation_points, 0.0};
+    Builder<C> builder{&s.dense.positions, &s.dense.evaluation_points, 0.0, neighbours_of(o.connectivity)};
     C connectivity;
     builder(all, connectivity);
     if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>) builder.lattice = connectivity.triangulation().lattice();
@@ -208,7 +208,7 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
 
     stages.begin("evaluate");
     const auto kept_at = [&](const std::vector<glm::vec3>& points) {
-        return interpolate<E, C>(s.dense.positions, kept, probes, points, builder.lattice);
+        return interpolate<E, C>(s.dense.positions, kept, probes, points, builder.lattice, builder.neighbours);
     };
     const auto error_of = [&](const std::vector<typename E::Coefficients>& values,
                               const std::vector<typename E::Coefficients>& truth) {
@@ -219,7 +219,7 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
         return m.to_percent(sum);
     };
     const double training_error = error_of(kept_at(s.dense.evaluation_points), reference);
-    const auto dense_at_validation = interpolate<E, C>(s.dense.positions, all, probes, s.validation, builder.lattice);
+    const auto dense_at_validation = interpolate<E, C>(s.dense.positions, all, probes, s.validation, builder.lattice, builder.neighbours);
     const auto kept_at_validation = kept_at(s.validation);
     const auto truth = rows<E>(s.validation_truth);
     const double validation_error = error_of(kept_at_validation, dense_at_validation);
@@ -252,7 +252,7 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
     const std::string tmp_suffix = ".part";
     draw_error_curve(record, n, o.tolerance, dir + "error_curve.png" + tmp_suffix);
     draw_views(s.scene, s.dense.positions, out.positions, colours, dir + "views.png" + tmp_suffix);
-    draw_slices<E, C>(s, all, kept, probes, builder.lattice, ms, exposure, dir + "slices.png" + tmp_suffix);
+    draw_slices<E, C>(s, all, kept, probes, builder.lattice, builder.neighbours, ms, exposure, dir + "slices.png" + tmp_suffix);
     stages.end();
 
     json report;
@@ -328,10 +328,8 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
 
 template <class E>
 int finish_connectivity(const RunOptions& o, Setup& s, StageReporter& st) {
-    if (o.connectivity == "delaunay") return finish<E, pp::DelaunayConnectivity>(o, s, st);
-    if (o.connectivity == "knn:4") return finish<E, pp::KNearestConnectivity<4>>(o, s, st);
-    if (o.connectivity == "knn:8") return finish<E, pp::KNearestConnectivity<8>>(o, s, st);
-    throw pp::InputError("--connectivity: expected delaunay, knn:4 or knn:8, got \"" + o.connectivity + "\"");
+    if (neighbours_of(o.connectivity) == 0) return finish<E, pp::DelaunayConnectivity>(o, s, st);
+    return finish<E, KNearest>(o, s, st);
 }
 
 int pipeline(const RunOptions& o) {

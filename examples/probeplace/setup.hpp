@@ -90,13 +90,14 @@ struct Setup {
 template <class E>
 std::vector<typename E::Coefficients> rows(const std::vector<float>& flat) { return unflatten<E>(flat); }
 
-/// Interpolation of probes `ids` (a subset of `positions`) at `points` with connectivity C.
+/// Interpolation of probes `ids` (a subset of `positions`) at `points` with connectivity C
+/// (`neighbours`: its k when it is the k-nearest one).
 template <class E, class C>
 std::vector<typename E::Coefficients> interpolate(const std::vector<glm::vec3>& positions, const std::vector<std::uint32_t>& ids,
                                                   const std::vector<typename E::Coefficients>& probes,
-                                                  const std::vector<glm::vec3>& points, double lattice) {
+                                                  const std::vector<glm::vec3>& points, double lattice, int neighbours = 0) {
     C connectivity;
-    Builder<C>{&positions, &points, lattice}(ids, connectivity);
+    Builder<C>{&positions, &points, lattice, neighbours}(ids, connectivity);
     std::vector<typename E::Coefficients> local;
     for (const auto i : ids) local.push_back(probes[i]);
     return pp::interpolate_points<E>(connectivity, local.data());
@@ -120,6 +121,7 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
             throw pp::InputError(std::string(name) + ": unknown value \"" + *value + "\"");
     }
     run_metric(o);  // checks --criterion early
+    neighbours_of(o.connectivity);  // and --connectivity, before hours of baking
     // The output folder must exist (or be creatable) and be writable before hours of baking.
     ::mkdir(o.out.c_str(), 0777);
     {

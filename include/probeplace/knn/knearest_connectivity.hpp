@@ -1,12 +1,16 @@
 /// @file
 /// @brief The k-nearest connectivity policy: each evaluation point (EP) is interpolated by
-/// inverse-distance weighting (power 2) of its K nearest live probes, indexed with nanoflann.
+/// inverse-distance weighting (power 2) of its k nearest live probes, indexed with nanoflann.
+/// k is K unless set_neighbour_count() chooses a smaller one at run time: then the influences
+/// past the k-th are unused (no probe, weight 0), and interpolation, costs and removal order are
+/// bit for bit those of KNearestConnectivity<k>. A tool that takes k from its user can compile
+/// one class for every k up to a bound instead of one class per k (each costs compile time).
 ///
 /// Implements the Connectivity interface documented in probeplace/core/delaunay_connectivity.hpp.
 /// Ties in distance are broken by the lower probe index. An EP exactly at a probe takes that
-/// probe alone. Each EP also keeps its (K+1)-th nearest probe, because that is the probe that
+/// probe alone. Each EP also keeps its (k+1)-th nearest probe, because that is the probe that
 /// replaces a removed neighbour: the removal cost of probe u changes when probe v goes exactly
-/// for the EPs that had v among their K+1 nearest, so those EPs' probes are refreshed.
+/// for the EPs that had v among their k+1 nearest, so those EPs' probes are refreshed.
 #pragma once
 
 #include <algorithm>
@@ -34,14 +38,14 @@ class KNearestConnectivity {
 public:
     static constexpr int kInfluences = K;
     static constexpr const char* kName = "knn";
-    static constexpr int kList = K + 1;
+    static constexpr int kList = K + 1;  // the stride of an EP's neighbour list
 
     struct Workspace {};
 
     struct Trial {
         std::uint32_t probe = kNone;
         std::vector<std::uint32_t> points;
-        std::vector<std::uint32_t> new_probes;  // K per affected EP
+        std::vector<std::uint32_t> new_probes;  // K per affected EP (k of them used)
         std::vector<float> new_weights;
         std::vector<std::uint32_t> refresh_probes;
         std::size_t affected_count() const { return points.size(); }
@@ -54,6 +58,17 @@ public:
     KNearestConnectivity() = default;
     KNearestConnectivity(const KNearestConnectivity&) = delete;
     KNearestConnectivity& operator=(const KNearestConnectivity&) = delete;
+
+    /// Interpolates from the k nearest probes instead of K (1 <= k <= K); call before build().
+    /// Throws InputError for k outside [1, K].
+    void set_neighbour_count(int k) {
+        if (k < 1 || k > K)
+            throw InputError("k-nearest connectivity: k = " + std::to_string(k) + " is outside [1, " +
+                             std::to_string(K) + "]");
+        if (!positions_.empty()) throw Error("KNearestConnectivity::set_neighbour_count: call it before build()");
+        k_ = k;
+    }
+    int neighbour_count() const { return k_; }
 
     /// Indexes the probes. Throws InputError for non-finite coordinates.
     template <class Vec3>
@@ -97,7 +112,7 @@ public:
     std::size_t point_count() const { return points_; }
     bool is_live(std::uint32_t probe) const { return live_[probe] != 0; }
     bool removable(std::uint32_t probe) const {
-        return probe < live_.size() && live_[probe] && live_count_ > static_cast<std::size_t>(K);
+        return probe < live_.size() && live_[probe] && live_count_ > static_cast<std::size_t>(k_);
     }
     const std::uint32_t* influence_probes(std::size_t e) const { return probes_.data() + K * e; }
     const float* influence_weights(std::size_t e) const { return weights_.data() + K * e; }
@@ -120,9 +135,9 @@ public:
             int m = 0;
             for (int j = 0; j < n; ++j)
                 if (list[j] != probe) { ids[m] = list[j]; d2[m] = distance2(e, list[j]); ++m; }
-            const int kept = std::min(m, K);
+            const int kept = std::min(m, k_);
             for (int j = 0; j < kept; ++j) trial.refresh_probes.push_back(ids[j]);
-            if (position >= K) continue;  // only its spare changes: weights stay
+            if (position >= k_) continue;  // only its spare changes: weights stay
             trial.points.push_back(e);
             float w[K] = {};
             idw(d2, kept, w);
@@ -148,7 +163,7 @@ public:
         for (const std::uint32_t e : users) requery(e);
     }
 
-    /// The K+1 nearest live probes of EP e, ascending by (distance, index).
+    /// The k+1 nearest live probes of EP e, ascending by (distance, index).
     std::vector<std::uint32_t> neighbours(std::size_t e) const {
         return {list_.begin() + kList * e, list_.begin() + kList * e + list_size_[e]};
     }
@@ -180,7 +195,7 @@ private:
         for (int j = 0; j < n; ++j) w[j] = static_cast<float>((1.0 / d2[j]) / sum);
     }
 
-    /// Recomputes EP e's K+1 nearest live probes, its weights, and the probes' user lists.
+    /// Recomputes EP e's k+1 nearest live probes, its weights, and the probes' user lists.
     void requery(std::uint32_t e) {
         std::uint32_t* list = list_.data() + kList * std::size_t(e);
         for (int j = 0; j < list_size_[e]; ++j) {
@@ -189,7 +204,7 @@ private:
             if (it != u.end()) u.erase(it);
         }
         // Ask for a few more than needed so that distance ties are broken by index.
-        const std::size_t want = std::min<std::size_t>(live_count_, kList + 4);
+        const std::size_t want = std::min<std::size_t>(live_count_, std::size_t(k_) + 5);
         std::size_t found_ids[kList + 4];
         double found_d2[kList + 4];
         nanoflann::KNNResultSet<double, std::size_t> result(want);
@@ -203,7 +218,7 @@ private:
         // insertion sort: got <= K + 5 (std::sort here trips GCC 12's -Warray-bounds)
         for (std::size_t a = 1; a < got; ++a)
             for (std::size_t b = a; b > 0 && sorted[b] < sorted[b - 1]; --b) std::swap(sorted[b], sorted[b - 1]);
-        const int n = static_cast<int>(std::min<std::size_t>(got, kList));
+        const int n = static_cast<int>(std::min<std::size_t>(got, std::size_t(k_) + 1));
         list_size_[e] = static_cast<std::uint8_t>(n);
         double d2[kList];
         for (int j = 0; j < n; ++j) {
@@ -211,7 +226,7 @@ private:
             d2[j] = sorted[j].first;
             users_[list[j]].push_back(e);
         }
-        const int kept = std::min(n, K);
+        const int kept = std::min(n, k_);
         float w[K] = {};
         idw(d2, kept, w);
         for (int j = 0; j < K; ++j) {
@@ -220,6 +235,7 @@ private:
         }
     }
 
+    int k_ = K;
     std::vector<std::array<double, 3>> positions_;
     std::vector<std::uint8_t> live_;
     std::size_t live_count_ = 0;
