@@ -104,6 +104,15 @@ function(probeplace_uses_openmesh target)
   endif()
 endfunction()
 
+# The OpenVDB layer compiled once for our own targets (probeplace/vdb/compiled.hpp): eight of
+# them use it, and its header-only definitions cost each of them 40-120 s of compile time.
+if(PROBEPLACE_BUILD_EXAMPLES OR PROBEPLACE_BUILD_TESTS OR PROBEPLACE_BUILD_BENCHMARKS)
+  add_library(probeplace_vdb_compiled STATIC examples/vdb_layer.cpp)
+  target_link_libraries(probeplace_vdb_compiled PUBLIC probeplace_vdb)
+  target_compile_definitions(probeplace_vdb_compiled PUBLIC PROBEPLACE_VDB_COMPILED)
+  probeplace_own_target(probeplace_vdb_compiled)
+endif()
+
 if(PROBEPLACE_BUILD_EXAMPLES OR PROBEPLACE_BUILD_TESTS)
   add_subdirectory(examples)
 endif()

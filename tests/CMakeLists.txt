@@ -39,11 +39,11 @@ foreach(_t test_scene test_bake)
 endforeach()
 
 probeplace_test(test_placement vdb test_placement.cpp)
-target_link_libraries(test_placement PRIVATE probeplace::vdb probeplace::scene)
+target_link_libraries(test_placement PRIVATE probeplace_vdb_compiled probeplace::scene)
 probeplace_uses_openmesh(test_placement)
 
 probeplace_test(test_vdb vdb test_vdb.cpp)
-target_link_libraries(test_vdb PRIVATE probeplace::vdb probeplace::io)
+target_link_libraries(test_vdb PRIVATE probeplace::vdb probeplace::io)  # header-only mode: also its check
 
 if(CGAL_FOUND)
   probeplace_test(test_delaunay_cgal connectivity test_delaunay_cgal.cpp)
@@ -68,14 +68,14 @@ set_tests_properties(consumer_against_installed_package PROPERTIES LABELS core T
 
 if(TARGET probeplace_cli)
   probeplace_test(test_cli cli test_cli.cpp)
-  target_link_libraries(test_cli PRIVATE probeplace::knn probeplace::io probeplace::vdb)
+  target_link_libraries(test_cli PRIVATE probeplace::knn probeplace::io probeplace_vdb_compiled)
   target_compile_definitions(test_cli PRIVATE PROBEPLACE_CLI="$<TARGET_FILE:probeplace_cli>")
   add_dependencies(test_cli probeplace_cli)
 
   find_package(PkgConfig REQUIRED)
   pkg_check_modules(STB_TEST REQUIRED IMPORTED_TARGET stb)
   probeplace_test(test_run pipeline test_run.cpp)
-  target_link_libraries(test_run PRIVATE probeplace::io probeplace::vdb PkgConfig::STB_TEST)
+  target_link_libraries(test_run PRIVATE probeplace::io probeplace_vdb_compiled PkgConfig::STB_TEST)
   target_compile_definitions(test_run PRIVATE PROBEPLACE_CLI="$<TARGET_FILE:probeplace_cli>"
                                               PROBEPLACE_ENGINE_RUNTIME="$<TARGET_FILE:engine_runtime>")
   add_dependencies(test_run probeplace_cli engine_runtime)

@@ -16,12 +16,11 @@
 
 #include <glm/geometric.hpp>
 #include <openvdb/openvdb.h>
-#include <openvdb/tools/MeshToVolume.h>
-#include <openvdb/tools/PointScatter.h>
 
 #include "probeplace/core/error.hpp"
 #include "probeplace/core/placement.hpp"
 #include "probeplace/scene/scene.hpp"
+#include "probeplace/vdb/compiled.hpp"
 #include "probeplace/vdb/probe_field.hpp"
 
 namespace probeplace {
@@ -93,9 +92,74 @@ private:
     double band_ = 1.0;
 };
 
+/// Why probes were dropped or moved (the placement report).
+struct CullReport {
+    std::size_t input = 0;
+    std::size_t kept = 0;
+    std::size_t moved = 0;                 ///< pushed away from a surface and kept
+    std::size_t dropped_near_surface = 0;  ///< closer than the minimum distance (and not movable)
+    std::size_t dropped_outside_mask = 0;
+    std::vector<std::uint32_t> kept_indices;  ///< index of each kept probe in the input
+};
+
+/// Where evaluation points go.
+struct OccupancySettings {
+    enum class Source { free_space, walkable, mask_file, boxes };
+    Source source = Source::free_space;
+    double voxel_size = 0.1;
+    double clearance = 0.05;      ///< free space: at least this far from geometry
+    double band_min = 0.0;        ///< walkable: height band above upward-facing surfaces
+    double band_max = 2.0;
+    double up_cosine = 0.7;       ///< walkable: a triangle faces up when n.y / |n| >= this (45 degrees)
+    std::string mask_file;        ///< mask_file source
+    std::vector<Box> boxes;       ///< boxes source
+};
+
 /// The unsigned distance field of the scene's triangles at `voxel_size`, exact at voxel centres
 /// within `band` world units of a triangle. InputError for a non-positive voxel size or band.
-inline DistanceField scene_distance_field(const Scene& scene, double voxel_size, double band) {
+PROBEPLACE_VDB_INLINE DistanceField scene_distance_field(const Scene& scene, double voxel_size, double band);
+
+/// Keeps the probes at least `min_distance` from every triangle, judged by the field's guaranteed
+/// lower bound (so every kept probe truly is that far). With `move`, a probe that is too close is
+/// first pushed along the field's gradient (up to 8 steps); it is kept if it then passes and is
+/// still inside `volumes` (when given).
+PROBEPLACE_VDB_INLINE std::vector<glm::vec3> cull_probes(const std::vector<glm::vec3>& probes, const DistanceField& field,
+                                                         double min_distance, bool move, CullReport& report,
+                                                         const std::vector<PlacementBox>* volumes = nullptr);
+
+/// The volumes that overlap `bounds`; the others are reported in `warnings` (a volume outside the
+/// scene gives a warning and no points, not an error).
+PROBEPLACE_VDB_INLINE std::vector<PlacementBox> volumes_in_scene(const std::vector<Box>& volumes, const Box& bounds,
+                                                                 std::vector<std::string>& warnings);
+
+/// The first BoolGrid or MaskGrid in a .vdb file, as a MaskGrid. FileError naming the file when it
+/// cannot be read or holds no such grid.
+PROBEPLACE_VDB_INLINE openvdb::MaskGrid::Ptr read_mask_grid(const std::string& path);
+
+/// The points whose voxel is active in `mask`.
+PROBEPLACE_VDB_INLINE std::vector<glm::vec3> inside_mask(const std::vector<glm::vec3>& points, const openvdb::MaskGrid& mask,
+                                                         CullReport* report = nullptr);
+
+/// The EP occupancy as a MaskGrid at settings.voxel_size, restricted to `volumes` (except for the
+/// mask-file source, which is taken as given). InputError for bad settings; FileError for the mask.
+PROBEPLACE_VDB_INLINE openvdb::MaskGrid::Ptr evaluation_occupancy(const Scene& scene, const DistanceField& field,
+                                                                  const std::vector<PlacementBox>& volumes,
+                                                                  const OccupancySettings& settings);
+
+/// `count` points uniformly distributed over the active voxels of `mask`, with OpenVDB's
+/// UniformPointScatter and a std::mt19937 seeded with `seed` (same seed, same points).
+/// An empty mask gives no points (callers warn).
+PROBEPLACE_VDB_INLINE std::vector<glm::vec3> scatter_points(const openvdb::MaskGrid& mask, std::size_t count, std::uint64_t seed);
+
+}  // namespace probeplace
+
+#if PROBEPLACE_VDB_DEFINITIONS
+#include <openvdb/tools/MeshToVolume.h>
+#include <openvdb/tools/PointScatter.h>
+
+namespace probeplace {
+
+PROBEPLACE_VDB_INLINE DistanceField scene_distance_field(const Scene& scene, double voxel_size, double band) {
     if (!(voxel_size > 0.0)) throw InputError("distance field: voxel size must be positive, got " + std::to_string(voxel_size));
     if (!(band > 0.0)) throw InputError("distance field: band must be positive, got " + std::to_string(band));
     openvdb::initialize();
@@ -120,23 +184,9 @@ inline DistanceField scene_distance_field(const Scene& scene, double voxel_size,
     return DistanceField(grid, voxel_size, band);
 }
 
-/// Why probes were dropped or moved (the placement report).
-struct CullReport {
-    std::size_t input = 0;
-    std::size_t kept = 0;
-    std::size_t moved = 0;                 ///< pushed away from a surface and kept
-    std::size_t dropped_near_surface = 0;  ///< closer than the minimum distance (and not movable)
-    std::size_t dropped_outside_mask = 0;
-    std::vector<std::uint32_t> kept_indices;  ///< index of each kept probe in the input
-};
-
-/// Keeps the probes at least `min_distance` from every triangle, judged by the field's guaranteed
-/// lower bound (so every kept probe truly is that far). With `move`, a probe that is too close is
-/// first pushed along the field's gradient (up to 8 steps); it is kept if it then passes and is
-/// still inside `volumes` (when given).
-inline std::vector<glm::vec3> cull_probes(const std::vector<glm::vec3>& probes, const DistanceField& field,
-                                          double min_distance, bool move, CullReport& report,
-                                          const std::vector<PlacementBox>* volumes = nullptr) {
+PROBEPLACE_VDB_INLINE std::vector<glm::vec3> cull_probes(const std::vector<glm::vec3>& probes, const DistanceField& field,
+                                                         double min_distance, bool move, CullReport& report,
+                                                         const std::vector<PlacementBox>* volumes) {
     if (!(min_distance >= 0.0)) throw InputError("culling: minimum distance must not be negative");
     if (min_distance + 2.0 * field.voxel_size() * std::sqrt(3.0) > field.band())
         throw InputError("culling: the distance field's band (" + std::to_string(field.band()) +
@@ -174,10 +224,8 @@ inline std::vector<glm::vec3> cull_probes(const std::vector<glm::vec3>& probes, 
     return out;
 }
 
-/// The volumes that overlap `bounds`; the others are reported in `warnings` (a volume outside the
-/// scene gives a warning and no points, not an error).
-inline std::vector<PlacementBox> volumes_in_scene(const std::vector<Box>& volumes, const Box& bounds,
-                                                  std::vector<std::string>& warnings) {
+PROBEPLACE_VDB_INLINE std::vector<PlacementBox> volumes_in_scene(const std::vector<Box>& volumes, const Box& bounds,
+                                                                 std::vector<std::string>& warnings) {
     std::vector<PlacementBox> out;
     for (std::size_t i = 0; i < volumes.size(); ++i) {
         const Box& v = volumes[i];
@@ -192,9 +240,7 @@ inline std::vector<PlacementBox> volumes_in_scene(const std::vector<Box>& volume
     return out;
 }
 
-/// The first BoolGrid or MaskGrid in a .vdb file, as a MaskGrid. FileError naming the file when it
-/// cannot be read or holds no such grid.
-inline openvdb::MaskGrid::Ptr read_mask_grid(const std::string& path) {
+PROBEPLACE_VDB_INLINE openvdb::MaskGrid::Ptr read_mask_grid(const std::string& path) {
     const openvdb::GridPtrVecPtr grids = vdb_detail::read_grids(path);
     std::string found;
     for (const auto& g : *grids) {
@@ -211,9 +257,8 @@ inline openvdb::MaskGrid::Ptr read_mask_grid(const std::string& path) {
                     (found.empty() ? std::string("no grids") : found));
 }
 
-/// The points whose voxel is active in `mask`.
-inline std::vector<glm::vec3> inside_mask(const std::vector<glm::vec3>& points, const openvdb::MaskGrid& mask,
-                                          CullReport* report = nullptr) {
+PROBEPLACE_VDB_INLINE std::vector<glm::vec3> inside_mask(const std::vector<glm::vec3>& points, const openvdb::MaskGrid& mask,
+                                                         CullReport* report) {
     std::vector<glm::vec3> out;
     auto accessor = mask.getConstAccessor();
     for (const auto& p : points) {
@@ -226,24 +271,9 @@ inline std::vector<glm::vec3> inside_mask(const std::vector<glm::vec3>& points, 
     return out;
 }
 
-/// Where evaluation points go.
-struct OccupancySettings {
-    enum class Source { free_space, walkable, mask_file, boxes };
-    Source source = Source::free_space;
-    double voxel_size = 0.1;
-    double clearance = 0.05;      ///< free space: at least this far from geometry
-    double band_min = 0.0;        ///< walkable: height band above upward-facing surfaces
-    double band_max = 2.0;
-    double up_cosine = 0.7;       ///< walkable: a triangle faces up when n.y / |n| >= this (45 degrees)
-    std::string mask_file;        ///< mask_file source
-    std::vector<Box> boxes;       ///< boxes source
-};
-
-/// The EP occupancy as a MaskGrid at settings.voxel_size, restricted to `volumes` (except for the
-/// mask-file source, which is taken as given). InputError for bad settings; FileError for the mask.
-inline openvdb::MaskGrid::Ptr evaluation_occupancy(const Scene& scene, const DistanceField& field,
-                                                   const std::vector<PlacementBox>& volumes,
-                                                   const OccupancySettings& settings) {
+PROBEPLACE_VDB_INLINE openvdb::MaskGrid::Ptr evaluation_occupancy(const Scene& scene, const DistanceField& field,
+                                                                  const std::vector<PlacementBox>& volumes,
+                                                                  const OccupancySettings& settings) {
     openvdb::initialize();
     using Source = OccupancySettings::Source;
     if (settings.source == Source::mask_file) return read_mask_grid(settings.mask_file);
@@ -325,10 +355,7 @@ inline openvdb::MaskGrid::Ptr evaluation_occupancy(const Scene& scene, const Dis
     return mask;
 }
 
-/// `count` points uniformly distributed over the active voxels of `mask`, with OpenVDB's
-/// UniformPointScatter and a std::mt19937 seeded with `seed` (same seed, same points).
-/// An empty mask gives no points (callers warn).
-inline std::vector<glm::vec3> scatter_points(const openvdb::MaskGrid& mask, std::size_t count, std::uint64_t seed) {
+PROBEPLACE_VDB_INLINE std::vector<glm::vec3> scatter_points(const openvdb::MaskGrid& mask, std::size_t count, std::uint64_t seed) {
     struct Sink {
         std::vector<glm::vec3>* out;
         void add(const openvdb::Vec3R& p) { out->emplace_back(float(p.x()), float(p.y()), float(p.z())); }
@@ -344,3 +371,5 @@ inline std::vector<glm::vec3> scatter_points(const openvdb::MaskGrid& mask, std:
 }
 
 }  // namespace probeplace
+
+#endif  // PROBEPLACE_VDB_DEFINITIONS

@@ -26,13 +26,27 @@
 
 #include <unistd.h>
 
+#include "probeplace/core/error.hpp"
+#include "probeplace/core/probe_set.hpp"
+#include "probeplace/vdb/compiled.hpp"
+
+namespace probeplace {
+
+/// Writes the probe set as `.vdb` (see the file comment), through a temporary file and a
+/// rename. Throws FileError when the file cannot be written.
+PROBEPLACE_VDB_INLINE void write_probe_set_vdb(const std::string& path, const ProbeSet& s);
+
+/// Reads a `.vdb` probe set. Missing grids, attributes of the wrong type or stride, and
+/// indices that are not a permutation give an InputError naming the file, grid and attribute.
+PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path);
+
+}  // namespace probeplace
+
+#if PROBEPLACE_VDB_DEFINITIONS
 #include <openvdb/openvdb.h>
 #include <openvdb/points/PointConversion.h>
 #include <openvdb/points/PointCount.h>
 #include <openvdb/tools/PointIndexGrid.h>
-
-#include "probeplace/core/error.hpp"
-#include "probeplace/core/probe_set.hpp"
 
 namespace probeplace {
 namespace vdb_detail {
@@ -141,9 +155,7 @@ inline std::string string_meta(const openvdb::GridBase& grid, const std::string&
 
 }  // namespace vdb_detail
 
-/// Writes the probe set as `.vdb` (see the file comment), through a temporary file and a
-/// rename. Throws FileError when the file cannot be written.
-inline void write_probe_set_vdb(const std::string& path, const ProbeSet& s) {
+PROBEPLACE_VDB_INLINE void write_probe_set_vdb(const std::string& path, const ProbeSet& s) {
     openvdb::initialize();
     const openvdb::Index stride = static_cast<openvdb::Index>(s.row());
     openvdb::GridPtrVec grids;
@@ -184,9 +196,7 @@ inline void write_probe_set_vdb(const std::string& path, const ProbeSet& s) {
     }
 }
 
-/// Reads a `.vdb` probe set. Missing grids, attributes of the wrong type or stride, and
-/// indices that are not a permutation give an InputError naming the file, grid and attribute.
-inline ProbeSet read_probe_set_vdb(const std::string& path) {
+PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path) {
     const openvdb::GridPtrVecPtr grids = vdb_detail::read_grids(path);
     auto find = [&](const std::string& name) -> openvdb::points::PointDataGrid::ConstPtr {
         for (const auto& g : *grids)
@@ -265,3 +275,5 @@ inline ProbeSet read_probe_set_vdb(const std::string& path) {
 }
 
 }  // namespace probeplace
+
+#endif  // PROBEPLACE_VDB_DEFINITIONS
