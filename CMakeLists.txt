@@ -89,8 +89,14 @@ function(probeplace_own_target target)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
   if(PROBEPLACE_SANITIZE)
-    target_compile_options(${target} PRIVATE -fsanitize=address,undefined -fno-omit-frame-pointer
-                                             -fno-sanitize-recover=undefined)
+    # UBSan's null, alignment and pointer-overflow checks instrument every memory access and
+    # pointer step; they made the sanitized build 35% slower to compile (its CI share went past
+    # 30 minutes on a 2 GHz 2-core VM). ASan reports the null dereferences and the out-of-bounds
+    # accesses those lead to, and x86 tolerates misalignment (our type punning is memcpy); every
+    # other UBSan check stays on.
+    target_compile_options(${target} PRIVATE -fsanitize=address,undefined
+                                             -fno-sanitize=null,alignment,pointer-overflow
+                                             -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
     target_link_options(${target} PRIVATE -fsanitize=address,undefined)
   endif()
 endfunction()

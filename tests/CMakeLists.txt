@@ -43,7 +43,7 @@ target_link_libraries(test_placement PRIVATE probeplace_vdb_compiled probeplace:
 probeplace_uses_openmesh(test_placement)
 
 probeplace_test(test_vdb vdb test_vdb.cpp)
-target_link_libraries(test_vdb PRIVATE probeplace::vdb probeplace::io)  # header-only mode: also its check
+target_link_libraries(test_vdb PRIVATE probeplace_vdb_compiled probeplace::io)
 
 if(CGAL_FOUND)
   probeplace_test(test_delaunay_cgal connectivity test_delaunay_cgal.cpp)

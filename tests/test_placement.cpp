@@ -10,7 +10,6 @@
 
 #include <gtest/gtest.h>
 #include <glm/geometric.hpp>
-#include <openvdb/tools/LevelSetSphere.h>
 
 #include "probeplace/core/placement.hpp"
 #include "probeplace/scene/builtin.hpp"
@@ -207,9 +206,10 @@ TEST(Placement, BadInputGivesClearErrorsOrWarnings) {
     // A .vdb with a float grid only: no mask grid.
     openvdb::initialize();
     const std::string path = testing::TempDir() + "no_mask.vdb";
-    auto sphere = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(1.0f, openvdb::Vec3f(0.0f), 0.25f);
-    sphere->setName("sphere");
-    openvdb::io::File(path).write({sphere});
+    auto density = openvdb::FloatGrid::create(0.0f);
+    density->tree().setValueOn(openvdb::Coord(1, 2, 3), 1.0f);
+    density->setName("density");
+    openvdb::io::File(path).write({density});
     try {
         read_mask_grid(path);
         FAIL() << "no error";

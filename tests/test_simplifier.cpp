@@ -90,9 +90,11 @@ double from_scratch(const Scene& s, const std::vector<std::uint32_t>& kept, cons
     return global_error<SH2>(c, k.data(), metric);
 }
 
+/// Seeds first..last of the 20 (each test takes half, so that ctest runs the halves side by side:
+/// under the sanitizers one connectivity's 20 took 4.5 minutes).
 template <class C>
-void eager_equals_exhaustive(const char* name) {
-    for (std::uint32_t seed = 1; seed <= 20; ++seed) {
+void eager_equals_exhaustive(const char* name, std::uint32_t first, std::uint32_t last) {
+    for (std::uint32_t seed = first; seed <= last; ++seed) {
         for (const bool chroma : {false, true}) {
             std::mt19937 rng(seed);
             const Scene s = random_scene(seed, 40 + rng() % 41, 200 + rng() % 301);
@@ -117,8 +119,10 @@ void eager_equals_exhaustive(const char* name) {
 
 }  // namespace
 
-TEST(Simplifier, EagerQueueEqualsExhaustiveDelaunay) { eager_equals_exhaustive<DelaunayConnectivity>("delaunay"); }
-TEST(Simplifier, EagerQueueEqualsExhaustiveKNearest) { eager_equals_exhaustive<KNearestConnectivity<4>>("knn:4"); }
+TEST(Simplifier, EagerQueueEqualsExhaustiveDelaunaySeeds1To10) { eager_equals_exhaustive<DelaunayConnectivity>("delaunay", 1, 10); }
+TEST(Simplifier, EagerQueueEqualsExhaustiveDelaunaySeeds11To20) { eager_equals_exhaustive<DelaunayConnectivity>("delaunay", 11, 20); }
+TEST(Simplifier, EagerQueueEqualsExhaustiveKNearestSeeds1To10) { eager_equals_exhaustive<KNearestConnectivity<4>>("knn:4", 1, 10); }
+TEST(Simplifier, EagerQueueEqualsExhaustiveKNearestSeeds11To20) { eager_equals_exhaustive<KNearestConnectivity<4>>("knn:4", 11, 20); }
 
 TEST(Simplifier, ReportedErrorsAreReal) {
     const Scene s = random_scene(99, 300, 1500);

@@ -5,6 +5,8 @@
 #include <cstring>
 #include <random>
 
+#include <openvdb/points/PointAttribute.h>
+
 #include "probeplace/io/probe_set.hpp"
 #include "probeplace/vdb.hpp"
 
@@ -76,14 +78,21 @@ TEST(VdbProbeField, BadFilesGiveClearErrors) {
     } catch (const InputError& e) {
         EXPECT_NE(std::string(e.what()).find("no grid named \"probes\""), std::string::npos) << e.what();
     }
-    // A probes grid that lacks an attribute.
+    // A probes grid that lacks an attribute: a good file with its coefficients dropped.
     {
-        openvdb::tools::PointIndexGrid::Ptr index;
-        const std::vector<glm::vec3> p = {{0, 0, 0}, {1, 1, 1}};
-        auto grid = vdb_detail::point_grid(p, nullptr, "coefficients", 27, "probes", index);
-        grid->insertMeta("probeplace_format", openvdb::StringMetadata(kProbeSetFormat));
-        grid->insertMeta("encoding", openvdb::StringMetadata("sh3"));
-        openvdb::io::File(temp("noattr.vdb")).write({grid});
+        ProbeSet good;
+        good.encoding = "sh3";
+        good.positions = {{0, 0, 0}, {1, 1, 1}};
+        good.coefficients.assign(2 * 27, 0.5f);
+        write_probe_set_vdb(temp("good.vdb"), good);
+        openvdb::io::File in(temp("good.vdb"));
+        in.open();
+        openvdb::GridPtrVecPtr grids = in.getGrids();
+        in.close();
+        for (const auto& g : *grids)
+            if (auto points = openvdb::gridPtrCast<openvdb::points::PointDataGrid>(g))
+                openvdb::points::dropAttribute(points->tree(), "coefficients");
+        openvdb::io::File(temp("noattr.vdb")).write(*grids);
     }
     try {
         read_probe_set_vdb(temp("noattr.vdb"));
