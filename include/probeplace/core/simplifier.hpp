@@ -102,9 +102,11 @@ struct CompensatedSum {
 
 /// The blend of the first `Count` coefficients (all by default; the others are left as they
 /// were: each output component depends on its own input components alone).
+/// `slots`: how many leading influences can be in use (C::kInfluences by default; fewer for a
+/// connectivity that leaves its trailing slots unused, see influence_count below).
 template <class E, class C, int Count = E::kCount>
 void blend_influences(const typename E::Coefficients* probes, const std::uint32_t* ids,
-                      const float* weights, typename E::Coefficients& out) {
+                      const float* weights, typename E::Coefficients& out, int slots = C::kInfluences) {
     // On the coefficients as one flat float array (the same operations in the same order as
     // per-component vec3 arithmetic, but a loop that vectorises: half of the blend's
     // instructions on SH3).
@@ -112,7 +114,7 @@ void blend_influences(const typename E::Coefficients* probes, const std::uint32_
     static_assert(Count >= 1 && Count <= E::kCount, "coefficient count");
     constexpr int n = 3 * Count;
     float sum[n] = {};
-    for (int i = 0; i < C::kInfluences; ++i) {
+    for (int i = 0; i < slots; ++i) {
         if (ids[i] == 0xFFFFFFFFu || weights[i] == 0.0f) continue;
         float c[n];
         std::memcpy(c, &probes[ids[i]], sizeof c);
@@ -120,6 +122,19 @@ void blend_influences(const typename E::Coefficients* probes, const std::uint32_
         for (int k = 0; k < n; ++k) sum[k] += w * c[k];
     }
     std::memcpy(&out, sum, sizeof sum);
+}
+
+/// How many leading influence slots of C can be in use: c.influence_count() where C has one
+/// (k-nearest with a run-time k below K leaves the rest as no probe, weight 0), else
+/// C::kInfluences. Reading only those gives the same blends, and the memo the same keys.
+template <class C, class = void>
+struct has_influence_count : std::false_type {};
+template <class C>
+struct has_influence_count<C, std::void_t<decltype(std::declval<const C&>().influence_count())>> : std::true_type {};
+template <class C>
+int influence_count(const C& c) {
+    if constexpr (has_influence_count<C>::value) return c.influence_count();
+    else return C::kInfluences;
 }
 
 /// Whether C declares kReplicable = true: independent copies that identical commits keep
@@ -148,7 +163,7 @@ std::vector<typename E::Coefficients> interpolate_points(const C& connectivity,
     std::vector<typename E::Coefficients> out(connectivity.point_count());
     for (std::size_t e = 0; e < out.size(); ++e)
         detail::blend_influences<E, C>(probes, connectivity.influence_probes(e),
-                                       connectivity.influence_weights(e), out[e]);
+                                       connectivity.influence_weights(e), out[e], detail::influence_count(connectivity));
     return out;
 }
 
@@ -161,7 +176,7 @@ double global_error(const C& connectivity, const typename E::Coefficients* probe
     typename E::Coefficients c;
     for (std::size_t e = 0; e < connectivity.point_count(); ++e) {
         detail::blend_influences<E, C>(probes, connectivity.influence_probes(e),
-                                       connectivity.influence_weights(e), c);
+                                       connectivity.influence_weights(e), c, detail::influence_count(connectivity));
         sum.add(metric.point_error(e, c));
     }
     return metric.to_percent(sum.value());
@@ -179,7 +194,7 @@ public:
     /// probes that are never removed; probes the connectivity cannot remove are pinned too.
     Simplifier(C& connectivity, const Coefficients* probes, const Metric<E>& metric,
                const std::uint8_t* pinned = nullptr)
-        : c_(connectivity), probes_(probes), metric_(metric) {
+        : c_(connectivity), probes_(probes), metric_(metric), slots_(detail::influence_count(connectivity)) {
         const std::size_t n = c_.probe_count();
         if (metric.point_count() != c_.point_count())
             throw InputError("Simplifier: the metric's reference has " + std::to_string(metric.point_count()) +
@@ -190,7 +205,7 @@ public:
         point_error_.resize(c_.point_count());
         Coefficients c;
         for (std::size_t e = 0; e < point_error_.size(); ++e) {
-            detail::blend_influences<E, C>(probes_, c_.influence_probes(e), c_.influence_weights(e), c);
+            detail::blend_influences<E, C>(probes_, c_.influence_probes(e), c_.influence_weights(e), c, slots_);
             point_error_[e] = metric_.point_error(e, c);
             sum_.add(point_error_[e]);
         }
@@ -368,15 +383,17 @@ private:
         std::uint32_t probes[C::kInfluences];
         float weights[C::kInfluences];
         double error = 0.0;
-        bool matches(std::uint32_t e, const std::uint32_t* ids, const float* w) const {
-            return point == e && std::memcmp(probes, ids, sizeof probes) == 0 &&
-                   std::memcmp(weights, w, sizeof weights) == 0;
+        /// Over the first `slots` influences (the others are unused: no probe, weight 0).
+        bool matches(std::uint32_t e, const std::uint32_t* ids, const float* w, int slots) const {
+            const std::size_t n = static_cast<std::size_t>(slots);
+            return point == e && std::memcmp(probes, ids, n * sizeof *probes) == 0 &&
+                   std::memcmp(weights, w, n * sizeof *weights) == 0;
         }
     };
     static std::size_t memo_slot(const std::vector<MemoEntry>& memo, std::uint32_t e,
-                                 const std::uint32_t* ids, const float* w) {
+                                 const std::uint32_t* ids, const float* w, int slots) {
         std::uint64_t h = detail::splitmix64(e);
-        for (int j = 0; j < C::kInfluences; ++j) {
+        for (int j = 0; j < slots; ++j) {
             std::uint32_t bits;
             std::memcpy(&bits, &w[j], sizeof bits);
             h = detail::splitmix64(h ^ ((static_cast<std::uint64_t>(ids[j]) << 32) | bits));
@@ -405,13 +422,13 @@ private:
             const std::uint32_t e = s.trial.point(i);
             const std::uint32_t* ids = s.trial.probes(i);
             const float* weights = s.trial.weights(i);
-            const std::size_t slot = memo_slot(memo, e, ids, weights);
-            if (memo[slot].matches(e, ids, weights)) {
+            const std::size_t slot = memo_slot(memo, e, ids, weights, slots());
+            if (memo[slot].matches(e, ids, weights, slots())) {
                 s.errors[i] = memo[slot].error;
             } else {
                 // Average mode reads the mean alone: the DC term's blend, for SH a ninth of it.
-                if (mean_only) detail::blend_influences<E, C, mean_count<E>::value>(probes_, ids, weights, c);
-                else detail::blend_influences<E, C>(probes_, ids, weights, c);
+                if (mean_only) detail::blend_influences<E, C, mean_count<E>::value>(probes_, ids, weights, c, slots());
+                else detail::blend_influences<E, C>(probes_, ids, weights, c, slots());
                 s.errors[i] = metric_.point_error(e, c);
                 MemoEntry entry;
                 entry.point = e;
@@ -479,6 +496,12 @@ private:
     C& c_;
     const Coefficients* probes_;
     const Metric<E>& metric_;
+    const int slots_;  // leading influence slots in use (detail::influence_count)
+    /// slots_, as a constant where C has no run-time count (the loops over it then unroll).
+    int slots() const {
+        if constexpr (detail::has_influence_count<C>::value) return slots_;
+        else return C::kInfluences;
+    }
     std::vector<std::uint8_t> pinned_, dirty_;
     std::vector<std::uint32_t> stamp_, refresh_, owned_;  // owned_: a batch by owner
     std::vector<std::size_t> bounds_, fill_;

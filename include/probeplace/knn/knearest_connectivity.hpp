@@ -40,7 +40,12 @@ public:
     static constexpr const char* kName = "knn";
     static constexpr int kList = K + 1;  // the stride of an EP's neighbour list
 
-    struct Workspace {};
+    /// Per-thread scratch of trial_removal: stamped marks over the probes, to gather the refresh
+    /// set without sorting its duplicates (every affected EP names k probes, mostly the same few).
+    struct Workspace {
+        std::vector<std::uint32_t> mark;
+        std::uint32_t stamp = 0;
+    };
 
     struct Trial {
         std::uint32_t probe = kNone;
@@ -69,6 +74,8 @@ public:
         k_ = k;
     }
     int neighbour_count() const { return k_; }
+    /// The leading influence slots in use: k (the simplifier reads only those).
+    int influence_count() const { return k_; }
 
     /// Indexes the probes. Throws InputError for non-finite coordinates.
     template <class Vec3>
@@ -117,17 +124,30 @@ public:
     const std::uint32_t* influence_probes(std::size_t e) const { return probes_.data() + K * e; }
     const float* influence_weights(std::size_t e) const { return weights_.data() + K * e; }
 
-    bool trial_removal(std::uint32_t probe, Workspace&, Trial& trial) const {
+    bool trial_removal(std::uint32_t probe, Workspace& ws, Trial& trial) const {
         trial.probe = kNone;
-        trial.points.clear();
-        trial.new_probes.clear();
-        trial.new_weights.clear();
         trial.refresh_probes.clear();
-        if (!removable(probe)) return false;
+        if (!removable(probe)) {
+            trial.points.clear();
+            return false;
+        }
         trial.probe = probe;
+        if (ws.mark.size() < live_.size()) ws.mark.resize(live_.size(), 0);
+        if (++ws.stamp == 0) {
+            std::fill(ws.mark.begin(), ws.mark.end(), 0u);
+            ws.stamp = 1;
+        }
+        const std::uint32_t stamp = ws.stamp;
+        const std::vector<std::uint32_t>& users = users_[probe];
+        // Sized for every user, filled by index and cut to the affected ones (push_back per
+        // field and slot was a tenth of a trial); a resize only fills what grows.
+        trial.points.resize(users.size());
+        trial.new_probes.resize(K * users.size());
+        trial.new_weights.resize(K * users.size());
+        std::size_t affected = 0;
         std::uint32_t ids[kList];
         double d2[kList];
-        for (const std::uint32_t e : users_[probe]) {
+        for (const std::uint32_t e : users) {
             const std::uint32_t* list = list_.data() + kList * std::size_t(e);
             const int n = list_size_[e];
             int position = 0;
@@ -135,20 +155,29 @@ public:
             int m = 0;
             for (int j = 0; j < n; ++j)
                 if (list[j] != probe) { ids[m] = list[j]; d2[m] = distance2(e, list[j]); ++m; }
-            const int kept = std::min(m, k_);
-            for (int j = 0; j < kept; ++j) trial.refresh_probes.push_back(ids[j]);
+            // k_ <= K always; the explicit bound keeps GCC 12's -Warray-bounds quiet for K = 1.
+            const int kept = std::min(std::min(m, k_), K);
+            for (int j = 0; j < kept; ++j)
+                if (ws.mark[ids[j]] != stamp) {
+                    ws.mark[ids[j]] = stamp;
+                    trial.refresh_probes.push_back(ids[j]);
+                }
             if (position >= k_) continue;  // only its spare changes: weights stay
-            trial.points.push_back(e);
+            trial.points[affected] = e;
             float w[K] = {};
             idw(d2, kept, w);
+            std::uint32_t* const out_ids = trial.new_probes.data() + K * affected;
+            float* const out_w = trial.new_weights.data() + K * affected;
             for (int j = 0; j < K; ++j) {
-                trial.new_probes.push_back(j < kept ? ids[j] : kNone);
-                trial.new_weights.push_back(j < kept ? w[j] : 0.0f);
+                out_ids[j] = j < kept ? ids[j] : kNone;
+                out_w[j] = j < kept ? w[j] : 0.0f;
             }
+            ++affected;
         }
+        trial.points.resize(affected);
+        trial.new_probes.resize(K * affected);
+        trial.new_weights.resize(K * affected);
         std::sort(trial.refresh_probes.begin(), trial.refresh_probes.end());
-        trial.refresh_probes.erase(std::unique(trial.refresh_probes.begin(), trial.refresh_probes.end()),
-                                   trial.refresh_probes.end());
         return true;
     }
 
