@@ -9,6 +9,9 @@
 //   2 cores; 1e6 probes / 2e6 EPs: under 5 minutes and 4 GB; time close to N log N.
 //   Simplify_Scale/<size>/<threads>/<spatial>: the EPs in spatial order (1, how the tool and
 //   the pipeline hand them over) or in random order (0).
+// - k-nearest with k chosen at run time (the tool's knn:K is KNearestConnectivity<8> with
+//   set_neighbour_count(K)): Simplify_KNearest/<K>/<k>, 3,200 probes on 20x8x20, 8,000 EPs, to
+//   25%, SH3, 32 directions, one thread. Limit: <8> with k = 4 within 10% of <4> (same order).
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -205,6 +208,40 @@ void Simplify_LazyVsEager(benchmark::State& state) {
     state.counters["lazy_s"] = lazy_s;
 }
 
+template <int K>
+void Simplify_KNearest(benchmark::State& state) {
+    auto c = grid_case<SH3>(20, 8, 20, 8000, false);
+    const auto order = spatial_order(c.points.data(), c.points.size());
+    std::vector<glm::vec3> sorted(order.size());
+    for (std::size_t i = 0; i < order.size(); ++i) sorted[i] = c.points[order[i]];
+    c.points.swap(sorted);
+    const int k = int(state.range(0));
+    MetricSettings ms;
+    ms.weights = MetricWeights::chrominance_preset();
+    SimplifySettings ss;
+    ss.target_fraction = 0.25;
+    ss.tolerance_percent = -1;
+    std::uint64_t hash = 0;
+    double loop_s = 0;
+    for (auto _ : state) {
+        KNearestConnectivity<K> conn;
+        if (k != K) conn.set_neighbour_count(k);
+        conn.build(c.probes.data(), c.probes.size());
+        conn.attach_points(c.points.data(), c.points.size());
+        const auto ref = interpolate_points<SH3>(conn, c.coefficients.data());
+        Metric<SH3> metric(ms);
+        metric.set_reference(ref.data(), ref.size());
+        Simplifier<SH3, KNearestConnectivity<K>> s(conn, c.coefficients.data(), metric);
+        const auto t0 = std::chrono::steady_clock::now();
+        const RemovalRecord r = s.run(ss);
+        loop_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        hash = 1469598103934665603ull;
+        for (const auto p : r.order) hash = (hash ^ p) * 1099511628211ull;
+    }
+    state.counters["simplify_s"] = loop_s;
+    state.counters["order_hash_low16"] = double(hash & 0xFFFF);  // equal across K at the same k
+}
+
 void smoke_Office(benchmark::State& state) {
     const auto c = grid_case<SH2>(6, 3, 6, 128);
     MetricSettings ms;
@@ -226,4 +263,6 @@ BENCHMARK(Simplify_Scale)
     ->Args({0, 2, 1})->Args({1, 2, 1})->Args({2, 2, 1})  // EPs in spatial order
     ->Args({0, 2, 0})->Args({1, 2, 0})->Args({2, 2, 0})  // EPs in random order
     ->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK_TEMPLATE(Simplify_KNearest, 4)->Arg(4)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK_TEMPLATE(Simplify_KNearest, 8)->Arg(4)->Arg(8)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(smoke_Office)->Name("smoke/Simplify_Office")->Iterations(2);
