@@ -18,6 +18,7 @@
 /// bool removable(std::uint32_t probe) const;
 /// const std::uint32_t* influence_probes(std::size_t point) const;  // unused slots: kNone, 0
 /// const float* influence_weights(std::size_t point) const;
+/// int influence_count() const;  // optional: leading slots in use (< kInfluences; the rest unused)
 /// bool trial_removal(std::uint32_t probe, Workspace&, Trial&) const;  // thread-safe
 /// void commit(const Trial&);   // only valid for a trial made since the previous commit
 /// ```
