@@ -71,6 +71,14 @@ RemovalRecord run(const Case<E>& c, const MetricSettings& ms, const SimplifySett
     return record;
 }
 
+/// Reorders EPs by spatial_order, as `probeplace simplify` hands them over.
+void in_spatial_order(std::vector<glm::vec3>& points) {
+    const auto order = spatial_order(points.data(), points.size());
+    std::vector<glm::vec3> sorted(order.size());
+    for (std::size_t i = 0; i < order.size(); ++i) sorted[i] = points[order[i]];
+    points.swap(sorted);
+}
+
 std::size_t peak_rss() {
     std::ifstream status("/proc/self/status");
     std::string line;
@@ -157,12 +165,7 @@ void Simplify_Scale(benchmark::State& state) {
     // range(2) = 1: the EPs in spatial_order, as `probeplace simplify` passes them (and as the
     // pipeline's VDB scatter makes them); 0: in the random order they were drawn in.
     const bool spatial = state.range(2) != 0;
-    if (spatial) {
-        const auto order = spatial_order(c.points.data(), c.points.size());
-        std::vector<glm::vec3> sorted(order.size());
-        for (std::size_t i = 0; i < order.size(); ++i) sorted[i] = c.points[order[i]];
-        c.points.swap(sorted);
-    }
+    if (spatial) in_spatial_order(c.points);
     MetricSettings ms;
     SimplifySettings ss;
     ss.target_fraction = 0.1;
@@ -211,10 +214,7 @@ void Simplify_LazyVsEager(benchmark::State& state) {
 template <int K>
 void Simplify_KNearest(benchmark::State& state) {
     auto c = grid_case<SH3>(20, 8, 20, 8000, false);
-    const auto order = spatial_order(c.points.data(), c.points.size());
-    std::vector<glm::vec3> sorted(order.size());
-    for (std::size_t i = 0; i < order.size(); ++i) sorted[i] = c.points[order[i]];
-    c.points.swap(sorted);
+    in_spatial_order(c.points);
     const int k = int(state.range(0));
     MetricSettings ms;
     ms.weights = MetricWeights::chrominance_preset();
