@@ -1109,6 +1109,7 @@ private:
                 const std::uint32_t nb = t.n[i] >> 2;
                 if (ws.tet_mark[nb] != mark) {
                     ws.tet_mark[nb] = mark;
+                    PROBEPLACE_PREFETCH(&mesh_.tets[nb]);  // read when the search reaches it
                     out.star.push_back(nb);
                 }
                 if (w == kInfinite) {

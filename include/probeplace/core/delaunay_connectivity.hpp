@@ -131,9 +131,15 @@ public:
         const std::vector<std::uint32_t>& star = trial.removal.star;
         // Sized once, then filled by index (push_back per field and EP was a tenth of a trial);
         // not cleared first, so a resize fills only what grows.
+        // The counting pass also asks for the lists' heads and the EPs' coordinates, which the
+        // walks below read: on large sets these are misses, and issued together they overlap.
         std::size_t affected = 0;
+        for (const std::uint32_t t : star) PROBEPLACE_PREFETCH(&head_[t]);
         for (const std::uint32_t t : star)
-            for (std::uint32_t e = head_[t]; e != kNone; e = node_[e].next) ++affected;
+            for (std::uint32_t e = head_[t]; e != kNone; e = node_[e].next) {
+                PROBEPLACE_PREFETCH(xyz_.data() + 3 * std::size_t(e));
+                ++affected;
+            }
         trial.points.resize(affected);
         trial.local_tet.resize(affected);
         trial.clamped.resize(affected);

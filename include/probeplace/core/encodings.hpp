@@ -51,12 +51,7 @@
 #include <glm/geometric.hpp>
 
 #include "probeplace/core/directions.hpp"
-
-#if defined(__GNUC__) || defined(__clang__) || defined(_MSC_VER)
-#define PROBEPLACE_RESTRICT __restrict
-#else
-#define PROBEPLACE_RESTRICT
-#endif
+#include "probeplace/core/platform.hpp"
 
 namespace probeplace {
 

@@ -26,13 +26,7 @@
 #include <cstdint>
 #include <vector>
 
-/// Forces a lambda or function inline where GCC's heuristics leave a hot call (a lambda
-/// called from several places in a loop).
-#if defined(__GNUC__)
-#define PROBEPLACE_ALWAYS_INLINE __attribute__((always_inline))
-#else
-#define PROBEPLACE_ALWAYS_INLINE
-#endif
+#include "probeplace/core/platform.hpp"
 
 namespace probeplace {
 namespace detail {

@@ -418,11 +418,36 @@ private:
         detail::CompensatedSum delta;
         Coefficients c{};  // zeroed once: in average mode only the leading ones are blended
         const bool mean_only = metric_.reads_mean_only();
-        for (std::size_t i = 0; i < s.trial.affected_count(); ++i) {
+        const std::size_t affected = s.trial.affected_count();
+        // On large sets the memo entries, the EPs' errors and reference samples and the probes'
+        // coefficients are random reads from memory, and the loop below, one EP at a time,
+        // waited on each in turn (the memo entry's load alone was 40% of this function at 10^6
+        // probes). So their addresses go out first: all memo entries and EP errors, the
+        // coefficients of the probes the new interpolations use (the connectivity's refresh
+        // set: the link for Delaunay, the new neighbours for k-nearest), and each EP's reference
+        // one EP ahead, when its memo entry will not answer. Hints only: same results.
+        std::vector<std::uint32_t>& memo_slots = worker.memo_slots;
+        if (memo_slots.size() < affected) memo_slots.resize(affected);
+        for (std::size_t i = 0; i < affected; ++i) {
+            const std::uint32_t e = s.trial.point(i);
+            const std::size_t slot = memo_slot(memo, e, s.trial.probes(i), s.trial.weights(i), slots());
+            memo_slots[i] = static_cast<std::uint32_t>(slot);
+            PROBEPLACE_PREFETCH(&memo[slot]);
+            PROBEPLACE_PREFETCH(&point_error_[e]);
+        }
+        for (const std::uint32_t u : s.trial.refresh()) {
+            const char* at = reinterpret_cast<const char*>(&probes_[u]);
+            for (std::size_t b = 0; b < sizeof(Coefficients); b += 64) PROBEPLACE_PREFETCH(at + b);
+            PROBEPLACE_PREFETCH(at + sizeof(Coefficients) - 1);
+        }
+        for (std::size_t i = 0; i < affected; ++i) {
             const std::uint32_t e = s.trial.point(i);
             const std::uint32_t* ids = s.trial.probes(i);
             const float* weights = s.trial.weights(i);
-            const std::size_t slot = memo_slot(memo, e, ids, weights, slots());
+            const std::size_t slot = memo_slots[i];
+            if (i + 1 < affected && !memo[memo_slots[i + 1]].matches(s.trial.point(i + 1), s.trial.probes(i + 1),
+                                                                     s.trial.weights(i + 1), slots()))
+                metric_.prefetch(s.trial.point(i + 1));
             if (memo[slot].matches(e, ids, weights, slots())) {
                 s.errors[i] = memo[slot].error;
             } else {
@@ -518,6 +543,7 @@ private:
         /// (read in batches, written between them) made two threads slower than none, its
         /// lines moving between the cores.
         std::vector<MemoEntry> memo;
+        std::vector<std::uint32_t> memo_slots;  // a trial's memo slots, found before they are read
         std::vector<std::pair<std::uint32_t, double>> costs;  // (probe, cost) of the batch
         /// This worker's copy of the connectivity (extra workers, replicable C), made and kept
         /// up to date by its own thread; it has had every commit up to replica_epoch.
