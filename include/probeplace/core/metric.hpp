@@ -154,9 +154,7 @@ public:
     /// Asks for EP `point`'s reference samples to be fetched into the cache, for a caller that
     /// knows which EP it evaluates next. No effect on results.
     void prefetch(std::size_t point) const {
-        const char* row = reinterpret_cast<const char*>(reference_.data() + point * samples_ * 4);
-        const std::size_t bytes = samples_ * 4 * sizeof(float);
-        for (std::size_t b = 0; b < bytes; b += 64) PROBEPLACE_PREFETCH(row + b);
+        detail::prefetch_range(reference_.data() + point * samples_ * 4, samples_ * 4 * sizeof(float));
     }
 
     /// Converts a sum of point_error values over all EPs into the global error E in percent.

@@ -3,6 +3,8 @@
 /// of them changes a result.
 #pragma once
 
+#include <cstddef>
+
 #if defined(__GNUC__) || defined(__clang__) || defined(_MSC_VER)
 #define PROBEPLACE_RESTRICT __restrict
 #else
@@ -28,3 +30,14 @@
 #else
 #define PROBEPLACE_PREFETCH(address) ((void)(address))
 #endif
+
+namespace probeplace {
+namespace detail {
+/// Prefetches every cache line of [address, address + bytes), wherever the range starts.
+inline void prefetch_range(const void* address, std::size_t bytes) {
+    const char* const first = static_cast<const char*>(address);
+    for (std::size_t b = 0; b < bytes; b += 64) PROBEPLACE_PREFETCH(first + b);
+    if (bytes > 0) PROBEPLACE_PREFETCH(first + bytes - 1);  // the last line of an unaligned range
+}
+}  // namespace detail
+}  // namespace probeplace

@@ -435,11 +435,7 @@ private:
             PROBEPLACE_PREFETCH(&memo[slot]);
             PROBEPLACE_PREFETCH(&point_error_[e]);
         }
-        for (const std::uint32_t u : s.trial.refresh()) {
-            const char* at = reinterpret_cast<const char*>(&probes_[u]);
-            for (std::size_t b = 0; b < sizeof(Coefficients); b += 64) PROBEPLACE_PREFETCH(at + b);
-            PROBEPLACE_PREFETCH(at + sizeof(Coefficients) - 1);
-        }
+        for (const std::uint32_t u : s.trial.refresh()) detail::prefetch_range(&probes_[u], sizeof(Coefficients));
         for (std::size_t i = 0; i < affected; ++i) {
             const std::uint32_t e = s.trial.point(i);
             const std::uint32_t* ids = s.trial.probes(i);
