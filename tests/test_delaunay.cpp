@@ -389,7 +389,7 @@ TEST(Delaunay, HoleWalkStopsAtTheHoleBoundaryAndLocationSearchesTheHole) {
     std::size_t inside = 0, stopped = 0, searched = 0;
     for (std::uint32_t v = 0; v < p.size(); v += 5) {
         if (!dt.trial_removal(v, ws, trial)) continue;
-        const detail::TetMesh& m = ws.mesh;
+        const detail::TetMesh& m = trial.hole.mesh;
         ASSERT_EQ(m.tets.size(), trial.tet_vertices.size());
         const glm::dvec3 c = dt.position(v);
         for (int k = 0; k < 40; ++k) {
@@ -424,6 +424,127 @@ TEST(Delaunay, HoleWalkStopsAtTheHoleBoundaryAndLocationSearchesTheHole) {
     EXPECT_GT(inside, 100u);
     EXPECT_GT(stopped, 100u);  // points outside the hole: the walk meets its boundary
     EXPECT_GT(searched, 0u);   // and points inside a non-convex hole, from some hints
+}
+
+// A partial removal (begin_removal, then only the hole tetrahedra that walks reach) completes
+// to exactly the full trial removal, even with other trials on the same workspace in between
+// (its state lives in the Removal); committed, it keeps the mesh equal to a fresh build.
+TEST(Delaunay, PartialRemovalCompletesToTheFullRemoval) {
+    struct Input { const char* name; std::vector<glm::dvec3> points; };
+    for (const Input& in : {Input{"grid", grid(6, 5, 4)}, Input{"random", random_points(300, 12)},
+                            Input{"ball", ball_points(3)}}) {
+        DelaunayTriangulation dt;
+        dt.build(in.points.data(), in.points.size());
+        DelaunayTriangulation::Workspace ws;
+        DelaunayTriangulation::Removal full, partial, other;
+        std::mt19937 rng(5);
+        std::uniform_real_distribution<double> u(0.05, 1.0);
+        std::size_t fewer = 0, walks = 0, trials = 0;
+        for (std::uint32_t v = 0; v < in.points.size(); v += 2) {
+            if (dt.is_extreme(v)) {
+                EXPECT_FALSE(dt.begin_removal(v, ws, partial));
+                continue;
+            }
+            ASSERT_TRUE(dt.trial_removal(v, ws, full));
+            ASSERT_TRUE(dt.begin_removal(v, ws, partial));
+            ASSERT_FALSE(partial.complete);
+            const detail::TetMesh& m = partial.hole.mesh;
+            for (std::uint32_t k = 0; k < partial.star.size(); k += 3) {
+                const detail::TetMesh::Tet& st = dt.mesh().tets[partial.star[k]];
+                if (detail::TetMesh::infinite_index(st) >= 0) continue;
+                const std::uint32_t behind = dt.hole_behind(ws, partial, k);
+                ASSERT_NE(behind, kNone);
+                // A point of the star tetrahedron, where the removed vertex's weight is small.
+                double w[4], sum = 0;
+                for (double& x : w) sum += (x = u(rng));
+                glm::dvec3 c(0.0);
+                for (int j = 0; j < 4; ++j)
+                    c += (st.v[j] == v ? 0.05 * w[j] : w[j]) / sum * dt.position(st.v[j]);
+                const glm::dvec3 s = dt.snap(c);
+                const double q[3] = {s.x, s.y, s.z};
+                const std::uint32_t t = dt.walk_hole(ws, partial, q, behind >> 2, 4);
+                if (t == kNone || detail::TetMesh::infinite_index(m.tets[t]) >= 0) continue;
+                for (int i = 0; i < 4; ++i) ASSERT_GE(m.face_orient(m.tets[t], i, q), 0) << in.name << " vertex " << v;
+                ++walks;
+            }
+            fewer += m.tets.size() < full.tet_vertices.size();
+            // Another trial on the same workspace, then completion.
+            const std::uint32_t w = (v + 7) % static_cast<std::uint32_t>(in.points.size());
+            dt.trial_removal(w, ws, other);
+            dt.complete_removal(ws, partial);
+            ASSERT_TRUE(partial.complete);
+            ASSERT_EQ(partial.tet_vertices.size(), full.tet_vertices.size()) << in.name << " vertex " << v;
+            EXPECT_EQ(test::canonical(partial.tet_vertices), test::canonical(full.tet_vertices)) << in.name << " vertex " << v;
+            EXPECT_EQ(partial.star, full.star);
+            if (v % 4 == 0) {  // half of them removed, from the completed partial removal
+                dt.commit(partial);
+                ++trials;
+            }
+        }
+        EXPECT_GT(walks, 20u) << in.name;
+        EXPECT_GT(fewer, 5u) << in.name;  // the partial ones built less before completion
+        EXPECT_GT(trials, 5u) << in.name;
+        EXPECT_EQ(check(dt).error, "") << in.name;
+        EXPECT_EQ(test::canonical(dt.tetrahedra()), fresh_build(dt)) << in.name;
+    }
+}
+
+// The connectivity's trials (which build only the hole tetrahedra their EPs reach) and commits,
+// with complete() first or without it, interpolate exactly as a fresh build over the kept probes
+// does: same probes, same weights. EPs outside the hull (clamped) included.
+TEST(DelaunayConnectivity, TrialsAndCommitsInterpolateLikeAFreshBuild) {
+    struct Input { const char* name; std::vector<glm::dvec3> probes; };
+    std::vector<glm::dvec3> jittered = grid(7, 4, 6, 0.2);
+    std::mt19937 rng(17);
+    std::uniform_real_distribution<double> u(-0.25, 1.45);
+    for (std::size_t i = 0; i < jittered.size(); i += 2) jittered[i] += glm::dvec3(u(rng), u(rng), u(rng)) * 0.05;
+    std::vector<glm::dvec3> points(600);
+    for (auto& q : points) q = glm::dvec3(u(rng), u(rng) * 0.6, u(rng)) * 0.9;  // some outside the hull
+    for (const Input& in : {Input{"grid", grid(7, 4, 6, 0.2)}, Input{"jittered", jittered}}) {
+        DelaunayConnectivity c;
+        c.build(in.probes.data(), in.probes.size());
+        c.attach_points(points.data(), points.size());
+        DelaunayConnectivity::Workspace ws;
+        DelaunayConnectivity::Trial trial;
+        std::size_t removed = 0, clamped = 0;
+        std::vector<std::uint32_t> order(in.probes.size());
+        for (std::uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+        std::shuffle(order.begin(), order.end(), rng);
+        for (const std::uint32_t v : order) {
+            if (!c.trial_removal(v, ws, trial)) continue;
+            if (removed % 2 == 0) c.complete(trial, ws);
+            c.commit(trial);
+            if (++removed % 15 != 0) continue;
+            std::vector<std::uint32_t> ids;
+            std::vector<glm::dvec3> kept;
+            for (std::uint32_t i = 0; i < in.probes.size(); ++i)
+                if (c.is_live(i)) { ids.push_back(i); kept.push_back(c.triangulation().position(i)); }
+            DelaunayConnectivity fresh;
+            DelaunayOptions o;
+            o.lattice = c.triangulation().lattice();
+            fresh.build(kept.data(), kept.size(), o);
+            fresh.attach_points(points.data(), points.size());
+            for (std::size_t e = 0; e < points.size(); ++e) {
+                // ids ascend with the kept index, so the fresh build's order is the same
+                std::uint32_t expected[4];
+                for (int j = 0; j < 4; ++j) expected[j] = ids[fresh.influence_probes(e)[j]];
+                ASSERT_EQ(c.is_clamped(e), fresh.is_clamped(e)) << in.name << " EP " << e;
+                clamped += c.is_clamped(e);
+                for (int j = 0; j < 4; ++j) {
+                    // A point on a face shared by two tetrahedra may take either; the weight of
+                    // the vertex off that face is then zero.
+                    const float w = fresh.influence_weights(e)[j];
+                    if (w == 0.0f) continue;
+                    const std::uint32_t* mine = c.influence_probes(e);
+                    const int at = static_cast<int>(std::find(mine, mine + 4, expected[j]) - mine);
+                    ASSERT_LT(at, 4) << in.name << " EP " << e << " after " << removed;
+                    EXPECT_NEAR(c.influence_weights(e)[at], w, 1e-6) << in.name << " EP " << e;
+                }
+            }
+        }
+        EXPECT_GT(removed, 60u) << in.name;
+        EXPECT_GT(clamped, 100u) << in.name;
+    }
 }
 
 TEST(Delaunay, LocationAgreesWithBruteForce) {

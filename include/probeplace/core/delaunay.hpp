@@ -31,7 +31,9 @@
 /// hole's tetrahedra are built (an earlier version built the link's whole tetrahedralization and
 /// flood-filled the hole out of it: 1.4 times the instructions per trial on the office grid). The
 /// result equals the Delaunay tetrahedralization of the remaining points under the same
-/// perturbation.
+/// perturbation. A trial can also build them on demand (begin_removal, then walks that wrap
+/// each face they cross) and complete the rest only if it is committed: the tetrahedron beyond
+/// a face does not depend on which others exist, so the result is the same.
 /// Extreme points (vertices of the hull that are not in the convex hull of the other points,
 /// e.g. the 8 corners of a box) cannot be removed: removing one would shrink the domain of
 /// interpolation. is_extreme() reports them; every other vertex, interior or on the hull, can be
@@ -256,6 +258,14 @@ public:
     /// `known`: a face of `hint` that q is known not to be strictly beyond (0-3), so its test
     /// is skipped; 4 when there is none.
     std::uint32_t walk(const double* q, std::uint32_t hint, unsigned known = 4) const {
+        return walk_with(q, hint, known, [this](std::uint32_t t, int i) { return tets[t].n[i]; });
+    }
+
+    /// walk() with the neighbour across face i of tetrahedron t given by across(t, i) (kNone for
+    /// a face without one), which may add tetrahedra to this mesh as it goes: a trial removal
+    /// builds the hole's tetrahedra only where a walk needs them.
+    template <class Across>
+    std::uint32_t walk_with(const double* q, std::uint32_t hint, unsigned known, Across&& across) const {
         std::uint32_t t = hint;
         if (t >= tets.size() || dead[t]) { t = last; known = 4; }
         {
@@ -269,9 +279,8 @@ public:
         std::uint64_t bits[3];
         std::memcpy(bits, q, sizeof bits);
         std::uint64_t rotation = splitmix64(bits[0] ^ splitmix64(bits[1] ^ splitmix64(bits[2])));
-        const std::size_t limit = 8 * tets.size() + 64;
-        for (std::size_t step = 0; step < limit; ++step) {
-            const Tet& tt = tets[t];
+        for (std::size_t step = 0; step < 8 * tets.size() + 64; ++step) {
+            const Tet tt = tets[t];  // a copy: across() may grow tets
             if (infinite_index(tt) >= 0) return t;
             // The faces to test, from a table by entry face and rotation: skipping the entry
             // face inside the loop was a data-dependent branch that mispredicted often.
@@ -290,19 +299,16 @@ public:
                 int s = 0;
                 if (!orient3d_decided(p(tt.v[kFace[i][0]]), p(tt.v[kFace[i][1]]), p(tt.v[kFace[i][2]]), q, s))
                     undecided |= 1u << i;
-                else if (s < 0 && tt.n[i] == kNone)
+                else if (s < 0 && (next = across(t, i)) == kNone)
                     blocked = true;
-                else if (s < 0)
-                    next = tt.n[i];
             }
             for (int j = 0; j < count && next == kNone && undecided != 0; ++j) {
                 const int i = order[j];
                 if (((undecided >> i) & 1u) &&
                     detail::orient3d_lattice_exact(p(tt.v[kFace[i][0]]), p(tt.v[kFace[i][1]]), p(tt.v[kFace[i][2]]), q,
-                                                   inverse_unit) < 0) {
-                    if (tt.n[i] == kNone) blocked = true;
-                    else next = tt.n[i];
-                }
+                                                   inverse_unit) < 0 &&
+                    (next = across(t, i)) == kNone)
+                    blocked = true;
             }
             if (next == kNone) return blocked ? kNone : t;
             entry = next & 3u;
@@ -336,10 +342,21 @@ public:
     /// perturbed_insphere without its filter, for callers whose own filter just failed on the
     /// same determinant (the filter would fail too).
     // Out of line, so that the filter in front of it is inlined into the conflict tests.
+    int perturbed_insphere_exact(const std::uint32_t* v, std::uint32_t qid) const {
+        return perturbed_insphere_exact(v, qid, cache_);
+    }
+
+    /// A cache of exact-stage insphere signs keyed by sorted vertex ids (kCacheSize entries).
+    struct CacheEntry {
+        std::uint32_t ids[5] = {0, 0, 0, 0, 0};
+        std::int8_t sign = 2;
+    };
+    /// perturbed_insphere_exact with the cache given: a trial removal's hole meshes, one per
+    /// trial kept, share their thread's.
 #if defined(__GNUC__)
     __attribute__((noinline))
 #endif
-    int perturbed_insphere_exact(const std::uint32_t* v, std::uint32_t qid) const {
+    int perturbed_insphere_exact(const std::uint32_t* v, std::uint32_t qid, std::vector<CacheEntry>& cache) const {
         const double* q = p(qid);
         std::uint32_t ids[5] = {v[0], v[1], v[2], v[3], qid};
         // Sorted by a nine-exchange network without branches (an insertion sort mispredicted on
@@ -347,11 +364,11 @@ public:
         int parity = 0;
         constexpr int kNetwork[9][2] = {{0, 1}, {3, 4}, {2, 4}, {2, 3}, {0, 3}, {0, 2}, {1, 4}, {1, 3}, {1, 2}};
         for (const auto& e : kNetwork) parity ^= static_cast<int>(detail::exchange_ids(ids[e[0]], ids[e[1]]));
-        if (cache_.empty()) cache_.assign(kCacheSize, CacheEntry{});
+        if (cache.empty()) cache.assign(kCacheSize, CacheEntry{});
         const std::uint64_t h = splitmix64(
             splitmix64((static_cast<std::uint64_t>(ids[0]) << 32 | ids[1]) ^
                        splitmix64(static_cast<std::uint64_t>(ids[2]) << 32 | ids[3])) ^ ids[4]);
-        CacheEntry& entry = cache_[h & (kCacheSize - 1)];
+        CacheEntry& entry = cache[h & (kCacheSize - 1)];
         if (!(entry.sign != kUnset && std::equal(ids, ids + 5, entry.ids))) {
             std::copy(ids, ids + 5, entry.ids);
             int exact = insphere_exact_lattice(p(v[0]), p(v[1]), p(v[2]), p(v[3]), q, inverse_unit);
@@ -491,14 +508,9 @@ private:
                                             {{2, 3}, {0, 0}, {0, 3}, {0, 2}},
                                             {{1, 3}, {0, 3}, {0, 0}, {0, 1}},
                                             {{1, 2}, {0, 2}, {0, 1}, {0, 0}}};
-    struct CacheEntry {
-        std::uint32_t ids[5] = {0, 0, 0, 0, 0};
-        std::int8_t sign = 2;
-    };
     static constexpr std::int8_t kUnset = 2;
     static constexpr std::size_t kCacheSize = 4096;
-    // Per mesh, so per thread: each scratch mesh belongs to one Workspace.
-    mutable std::vector<CacheEntry> cache_;
+    mutable std::vector<CacheEntry> cache_;  // the main mesh's (its insertions)
     static constexpr std::uint64_t kEmptyKey = ~0ull;
     static constexpr std::uint64_t kTombKey = ~0ull - 1;
     std::vector<std::uint32_t> visit_;
@@ -520,6 +532,16 @@ struct DelaunayOptions {
 class DelaunayTriangulation {
 public:
     using Tet = detail::TetMesh::Tet;
+    /// The neighbour of a hole face not yet wrapped (Removal::Hole).
+    static constexpr std::uint32_t kUnlinked = kNone - 1;
+
+    /// A slot of a hole's face table: the face's vertex set as (min << 32 | max, middle), its
+    /// entry (external neighbour + 1 for a boundary face, else the new tet's slot t << 2 | j),
+    /// and its star tetrahedron (boundary faces) or kNone.
+    struct FaceSlot {
+        std::uint64_t outer = 0;
+        std::uint32_t middle = 0, stamp = 0, value = 0, star = 0;
+    };
 
     /// The tetrahedra that would replace the star of a vertex, computed without modifying the
     /// structure. Valid until the next commit (checked).
@@ -532,42 +554,50 @@ public:
         /// trial). link() gives them ascending.
         std::vector<std::uint32_t> link;
         bool on_hull = false;             ///< whether the vertex is on the convex hull
+        /// Whether the hole is filled: tet_vertices and tet_neighbors below hold all of its
+        /// tetrahedra (commit needs them). After begin_removal only those built on demand exist,
+        /// in hole.mesh; complete_removal builds the rest.
+        bool complete = false;
         std::vector<std::array<std::uint32_t, 4>> tet_vertices;   ///< new tetrahedra
         /// Per new tetrahedron and face: kLocal | (local << 2 | face) for another new one, or
         /// (tet << 2 | face) of the existing tetrahedron across the hole boundary.
         std::vector<std::array<std::uint32_t, 4>> tet_neighbors;
         static constexpr std::uint32_t kLocal = 0x80000000u;
+
+        /// The hole being filled, kept with the removal so that it can be completed later.
+        struct Hole {
+            /// The hole's tetrahedra so far (tet_vertices order), nothing else: a face on the
+            /// hole's boundary has neighbour kNone, a face not yet wrapped kUnlinked.
+            detail::TetMesh mesh;
+            std::vector<FaceSlot> faces;  // open addressing, a power of two, grown in place
+            std::uint32_t stamp = 0;      // faces[h].stamp != stamp marks an empty slot (no clearing)
+            std::size_t used = 0;
+            int shift = 0;                       // 64 - log2(faces.size())
+            std::vector<std::uint32_t> stack;    // faces to wrap
+            std::vector<std::uint32_t> boundary;  // per tetrahedron face: external neighbour + 1, or 0
+            /// Per star tetrahedron (star order): the hole tetrahedron behind its face opposite
+            /// the vertex, as (tetrahedron << 2 | index of that face), or kNone while that face
+            /// is unwrapped; a walk hint for the points that were inside it, which are not
+            /// beyond that face.
+            std::vector<std::uint32_t> star_hole;
+            /// Links of up to 64 vertices: their coordinates, contiguous in link order (x, y, z
+            /// per vertex, then all x, all y and all z).
+            std::vector<double> link_xyz;
+        } hole;
     };
 
     /// Scratch memory of trial_removal; one per thread for concurrent trials.
     struct Workspace {
-        /// The hole's tetrahedra after a trial (Removal::tet_vertices order), nothing else: a
-        /// face on the hole's boundary has neighbour kNone.
-        detail::TetMesh mesh;
-        std::vector<std::uint32_t> stack;  // faces to wrap
-        /// A face table slot: the face's vertex set as (min << 32 | max, middle), its entry
-        /// (external neighbour + 1 for a boundary face, else the new tet's slot t << 2 | j),
-        /// and its star tetrahedron (boundary faces) or kNone.
-        struct FaceSlot {
-            std::uint64_t outer = 0;
-            std::uint32_t middle = 0, stamp = 0, value = 0, star = 0;
-        };
-        std::vector<FaceSlot> faces;
-        std::uint32_t stamp = 0;  // faces[h].stamp != stamp marks an empty slot (no clearing)
-        std::vector<std::uint32_t> boundary;  // per scratch tet face: external neighbour + 1, or 0
-        /// Per star tetrahedron (Removal::star order): the hole tetrahedron of the scratch mesh
-        /// behind its face opposite the vertex, as (tetrahedron << 2 | index of that face); a
-        /// walk hint for the points that were inside it, which are not beyond that face.
-        std::vector<std::uint32_t> star_hole;
         // Stamped marks over the main mesh's tetrahedra and vertices (star and link gathering
         // in time linear in the star's size).
         std::vector<std::uint32_t> tet_mark, vertex_mark;
-        /// Links of up to 64 vertices: their coordinates, contiguous in link order (x, y, z per
-        /// vertex, then all x, all y and all z), and each link vertex's index in the link
-        /// (valid for the current trial's link only).
-        std::vector<double> link_xyz;
+        /// Each link vertex's index in the link (links of up to 64 vertices; valid for the
+        /// removal being filled only).
         std::vector<std::uint32_t> link_index;
         std::uint32_t mark = 0;
+        /// Exact insphere signs of the gift wrapping. Grids hit the exact stage constantly with
+        /// the same sets, and a probe's refreshed trial mostly repeats its previous one.
+        std::vector<detail::TetMesh::CacheEntry> signs;
     };
 
     DelaunayTriangulation() = default;
@@ -732,15 +762,112 @@ public:
     /// Computes the removal of v without modifying anything. Returns false (and leaves `out`
     /// with vertex = kNone) when v is dead or extreme.
     bool trial_removal(std::uint32_t v, Workspace& ws, Removal& out) const {
+        if (!begin_removal(v, ws, out)) return false;
+        complete_removal(ws, out);
+        return true;
+    }
+
+    /// The first part of trial_removal: the star, the link and the hole's boundary, with none
+    /// of the new tetrahedra yet. hole_behind() and walk_hole() build those they reach, and
+    /// complete_removal() the rest. A trial that only has to locate a few points in the hole
+    /// (the simplifier's) so skips the others: on the office grid about half of them.
+    bool begin_removal(std::uint32_t v, Workspace& ws, Removal& out) const {
         out.vertex = kNone;
+        out.complete = false;
         if (v >= live_.size() || !live_[v] || extreme_[v]) return false;
         out.generation = generation_;
-        gather_star_and_link(v, ws, out);
-        std::size_t capacity = 64;
-        while (capacity < out.star.size() * 8) capacity <<= 1;
-        while (!fill_hole(v, ws, out, capacity)) capacity <<= 1;
         out.vertex = v;
+        gather_star_and_link(v, ws, out);
+        open_hole(ws, out);
         return true;
+    }
+
+    /// The hole tetrahedron behind star tetrahedron k's face opposite the vertex, built if it
+    /// is not yet, as (tetrahedron << 2 | that face's index in it); kNone when that face holds
+    /// the infinite vertex. `ws` must be the workspace of begin_removal, unused since.
+    std::uint32_t hole_behind(Workspace& ws, Removal& out, std::uint32_t k) const {
+        using detail::kFace;
+        if (out.hole.star_hole[k] == kNone) {
+            const Tet& tt = mesh_.tets[out.star[k]];
+            int i = 0;
+            while (tt.v[i] != out.vertex) ++i;
+            const std::uint32_t a = tt.v[kFace[i][0]], b = tt.v[kFace[i][1]], c = tt.v[kFace[i][2]];
+            if (a != kInfinite && b != kInfinite && c != kInfinite) wrap(ws, out, a, b, c, k, tt.n[i] + 1);
+        }
+        return out.hole.star_hole[k];
+    }
+
+    /// TetMesh::walk in the hole's mesh, building the tetrahedra it crosses into.
+    std::uint32_t walk_hole(Workspace& ws, Removal& out, const double* q, std::uint32_t hint,
+                            unsigned known) const {
+        using detail::kFace;
+        return out.hole.mesh.walk_with(q, hint, known, [&](std::uint32_t t, int j) {
+            const std::uint32_t n = out.hole.mesh.tets[t].n[j];
+            if (n != kUnlinked) return n;
+            const Tet ft = out.hole.mesh.tets[t];  // the reverse of the face: its positive side is unfilled
+            wrap(ws, out, ft.v[kFace[j][0]], ft.v[kFace[j][2]], ft.v[kFace[j][1]], kNone,
+                 (t << 2) | static_cast<std::uint32_t>(j));
+            return out.hole.mesh.tets[t].n[j];
+        });
+    }
+
+    /// Builds the hole's remaining tetrahedra and fills tet_vertices and tet_neighbors (any
+    /// workspace; a no-op on a complete removal).
+    void complete_removal(Workspace& ws, Removal& out) const {
+        using detail::kFace;
+        if (out.complete) return;
+        if (out.vertex == kNone || out.generation != generation_)
+            throw Error("DelaunayTriangulation::complete_removal: stale or empty removal");
+        index_link(ws, out);
+        Removal::Hole& h = out.hole;
+        detail::TetMesh& m = h.mesh;
+        const std::uint32_t v = out.vertex;
+        const std::size_t faces = out.star.size();
+        // From every unwrapped boundary face, then from every face the wrapping opens.
+        auto drain = [&] {
+            while (!h.stack.empty()) {
+                const std::uint32_t f = h.stack.back();
+                h.stack.pop_back();
+                const Tet ft = m.tets[f >> 2];
+                const int j = static_cast<int>(f & 3u);
+                if (ft.n[j] != kUnlinked) continue;
+                // the reverse of the face: its positive side is the unfilled one
+                wrap(ws, out, ft.v[kFace[j][0]], ft.v[kFace[j][2]], ft.v[kFace[j][1]], kNone, f);
+            }
+        };
+        drain();
+        for (std::uint32_t k = 0; k < faces; ++k) {
+            if (h.star_hole[k] != kNone) continue;
+            const Tet& tt = mesh_.tets[out.star[k]];
+            int i = 0;
+            while (tt.v[i] != v) ++i;
+            const std::uint32_t a = tt.v[kFace[i][0]], b = tt.v[kFace[i][1]], c = tt.v[kFace[i][2]];
+            if (a == kInfinite || b == kInfinite || c == kInfinite) continue;  // met by hull faces
+            wrap(ws, out, a, b, c, k, tt.n[i] + 1);
+            drain();
+        }
+        for (std::uint32_t k = 0; k < faces; ++k)
+            if (h.star_hole[k] == kNone)
+                throw Error("DelaunayTriangulation: hole boundary face missing from the link "
+                            "triangulation (vertex " + std::to_string(v) + ")");
+        const std::size_t count = m.tets.size();
+        out.tet_vertices.resize(count);
+        out.tet_neighbors.resize(count);
+        for (std::uint32_t s = 0; s < count; ++s) {
+            const Tet& st = m.tets[s];
+            for (int j = 0; j < 4; ++j) {
+                out.tet_vertices[s][j] = st.v[j];
+                const std::uint32_t b = h.boundary[4 * std::size_t(s) + j];
+                if (b != 0) {
+                    out.tet_neighbors[s][j] = b - 1;
+                } else {
+                    if (st.n[j] == kUnlinked)
+                        throw Error("DelaunayTriangulation: hole face left open (vertex " + std::to_string(v) + ")");
+                    out.tet_neighbors[s][j] = Removal::kLocal | st.n[j];
+                }
+            }
+        }
+        out.complete = true;
     }
 
     /// Applies a trial removal. new_tets (optional) receives the tetrahedron index of each new
@@ -748,6 +875,7 @@ public:
     void commit(const Removal& r, std::vector<std::uint32_t>* new_tets = nullptr) {
         if (r.vertex == kNone || r.generation != generation_)
             throw Error("DelaunayTriangulation::commit: stale or empty removal");
+        if (!r.complete) throw Error("DelaunayTriangulation::commit: incomplete removal (complete_removal first)");
         for (const std::uint32_t t : r.star) mesh_.release(t);
         std::vector<std::uint32_t> local_ids;
         std::vector<std::uint32_t>& ids = new_tets ? *new_tets : local_ids;
@@ -861,225 +989,212 @@ private:
         }
     }
 
-    /// The tetrahedra filling the hole of v's star, by gift wrapping (see the file comment):
-    /// from a boundary face, the tetrahedron on the hole side has the apex among the link
-    /// vertices beyond the face whose (perturbed) circumsphere holds no other such vertex; each
-    /// new face is then either a boundary face, a face of another new tetrahedron, or wrapped
-    /// in turn. A finite face with no link vertex beyond it is a hull face: an infinite
-    /// tetrahedron goes there. The scratch mesh holds only the hole's tetrahedra; a face on the
-    /// hole's boundary has neighbour kNone (and its external neighbour + 1 in ws.boundary).
-    /// Returns false when the face table of `capacity` slots would be over half full.
-    bool fill_hole(std::uint32_t v, Workspace& ws, Removal& out, std::size_t capacity) const {
+    // The hole of a removal is filled by gift wrapping (see the file comment): from a boundary
+    // face, the tetrahedron on the hole side has the apex among the link vertices beyond the
+    // face whose (perturbed) circumsphere holds no other such vertex; each new face is then
+    // either a boundary face, a face of another new tetrahedron, or left to be wrapped in turn
+    // (kUnlinked, on the stack). A finite face with no link vertex beyond it is a hull face: an
+    // infinite tetrahedron goes there. The hole's mesh holds only its tetrahedra; a face on the
+    // hole's boundary has neighbour kNone (and its external neighbour + 1 in hole.boundary).
+
+    /// Sets up out.hole for the star and link just gathered: its face table holds the star's
+    /// boundary faces, and no tetrahedron is built yet.
+    void open_hole(Workspace& ws, Removal& out) const {
         using detail::kFace;
-        using FaceSlot = Workspace::FaceSlot;
-        detail::TetMesh& m = ws.mesh;
-        m.clear(xyz_.data(), 1.0 / lattice_);
-        if (ws.faces.size() < capacity || ++ws.stamp == 0) {
-            ws.faces.assign(capacity, FaceSlot{});
-            ws.stamp = 1;
-        }
-        const std::size_t mask = capacity - 1;
-        const int shift = 64 - detail::log2_of(capacity);
-        const std::uint32_t stamp = ws.stamp;
-        FaceSlot* const table = ws.faces.data();
-        std::size_t used = 0;
-        // A face is keyed by its vertex set (each face has two sides, and each side looks it up
-        // once: the first inserts it, the second finds the first), without branches: the set
-        // of three ids is (min, max, and the middle one by xor).
-        struct Key {
-            std::uint64_t outer;
-            std::uint32_t middle;
-        };
-        auto key_of = [](std::uint32_t a, std::uint32_t b, std::uint32_t c) {
-            const std::uint32_t lo = detail::min_id(a, detail::min_id(b, c)), hi = detail::max_id(a, detail::max_id(b, c));
-            return Key{(static_cast<std::uint64_t>(lo) << 32) | hi, a ^ b ^ c ^ lo ^ hi};
-        };
-        // The slot holding key, or the empty slot where it would go.
-        auto slot_of = [&](const Key& key) {
-            std::size_t h = static_cast<std::size_t>(((key.outer + key.middle * 0xD1B54A32D192ED03ull) * 0x9E3779B97F4A7C15ull) >> shift);
-            while (table[h].stamp == stamp && (table[h].outer != key.outer || table[h].middle != key.middle))
-                h = (h + 1) & mask;
-            return h;
-        };
+        Removal::Hole& h = out.hole;
+        h.mesh.clear(xyz_.data(), 1.0 / lattice_);
         const std::size_t faces = out.star.size();
-        if (faces * 2 > capacity) return false;
+        std::size_t capacity = 64;
+        while (capacity < faces * 8) capacity <<= 1;
+        if (h.faces.size() < capacity) {
+            h.faces.assign(capacity, FaceSlot{});
+            h.stamp = 1;
+        } else if (++h.stamp == 0) {
+            std::fill(h.faces.begin(), h.faces.end(), FaceSlot{});
+            h.stamp = 1;
+        }
+        h.shift = 64 - detail::log2_of(h.faces.size());
+        index_link(ws, out);
         const std::size_t link_size = out.link.size();
-        const bool small_link = link_size <= 64;
-        const std::uint64_t all_of_link = link_size >= 64 ? ~std::uint64_t(0) : (std::uint64_t(1) << link_size) - 1;
-        if (small_link) {
-            if (ws.link_index.size() < live_.size()) ws.link_index.resize(live_.size());
-            ws.link_xyz.resize(6 * link_size);
+        if (link_size <= 64) {
+            h.link_xyz.resize(6 * link_size);
             for (std::uint32_t i = 0; i < link_size; ++i) {
-                ws.link_index[out.link[i]] = i;
                 const double* q = mesh_.p(out.link[i]);
                 for (int k = 0; k < 3; ++k) {
-                    ws.link_xyz[3 * i + k] = q[k];
-                    ws.link_xyz[(3 + k) * link_size + i] = q[k];
+                    h.link_xyz[3 * i + k] = q[k];
+                    h.link_xyz[(3 + k) * link_size + i] = q[k];
                 }
             }
         }
-        const std::uint32_t* const link = out.link.data();
-        const double* const link_xyz = ws.link_xyz.data();
-        const double* const link_x = link_xyz + 3 * link_size;  // then the same coordinates
-        const double* const link_y = link_x + link_size;        // as three arrays
-        const double* const link_z = link_y + link_size;
         for (std::uint32_t k = 0; k < faces; ++k) {
             const Tet& tt = mesh_.tets[out.star[k]];
             int i = 0;
-            while (tt.v[i] != v) ++i;
-            const Key key = key_of(tt.v[kFace[i][0]], tt.v[kFace[i][1]], tt.v[kFace[i][2]]);
-            FaceSlot& f = table[slot_of(key)];
-            f = FaceSlot{key.outer, key.middle, stamp, tt.n[i] + 1, k};
+            while (tt.v[i] != out.vertex) ++i;
+            const FaceKey key = key_of(tt.v[kFace[i][0]], tt.v[kFace[i][1]], tt.v[kFace[i][2]]);
+            h.faces[slot_of(h, key)] = FaceSlot{key.outer, key.middle, h.stamp, tt.n[i] + 1, k};
         }
-        used = faces;
-        ws.star_hole.assign(faces, kNone);
-        // ws.boundary is not cleared: each new tetrahedron zeroes its four entries (growing it per
+        h.used = faces;
+        h.star_hole.assign(faces, kNone);
+        // hole.boundary is not cleared: each new tetrahedron zeroes its four entries (growing it per
         // tetrahedron called std::vector's fill-insert once each: 2% of a trial).
-        ws.stack.clear();
-        constexpr std::uint32_t kUnlinked = kNone - 1;
-        // Face j of new tetrahedron t is a boundary face, a face of another new tetrahedron, or
-        // new: then entered, and queued for wrapping unless it contains the infinite vertex.
-        auto link_face = [&](std::uint32_t t, int j) PROBEPLACE_ALWAYS_INLINE {
-            const std::uint32_t a = m.tets[t].v[kFace[j][0]], b = m.tets[t].v[kFace[j][1]],
-                                c = m.tets[t].v[kFace[j][2]];
-            const Key key = key_of(a, b, c);
-            FaceSlot& f = table[slot_of(key)];
-            const std::uint32_t slot = (t << 2) | static_cast<std::uint32_t>(j);
-            if (f.stamp == stamp) {
-                if (f.star != kNone) {
-                    if (ws.star_hole[f.star] != kNone)
-                        throw Error("DelaunayTriangulation: hole face filled twice (vertex " + std::to_string(v) + ")");
-                    ws.star_hole[f.star] = slot;
-                    m.tets[t].n[j] = kNone;
-                    ws.boundary[slot] = f.value;
-                    return true;
-                }
-                const std::uint32_t u = f.value;
-                if (m.tets[u >> 2].n[u & 3u] != kUnlinked)
-                    throw Error("DelaunayTriangulation: hole face shared thrice (vertex " + std::to_string(v) + ")");
-                m.tets[t].n[j] = u;
-                m.tets[u >> 2].n[u & 3u] = slot;
-                return true;
+        h.stack.clear();
+    }
+
+    /// ws.link_index for out's link (links of up to 64 vertices, which wrap() reads by bit set).
+    void index_link(Workspace& ws, const Removal& out) const {
+        const std::size_t link_size = out.link.size();
+        if (link_size > 64) return;
+        if (ws.link_index.size() < live_.size()) ws.link_index.resize(live_.size());
+        for (std::uint32_t i = 0; i < link_size; ++i) ws.link_index[out.link[i]] = i;
+    }
+
+    /// A face is keyed by its vertex set (each face has two sides, and each side looks it up
+    /// once: the first inserts it, the second finds the first), without branches: the set of
+    /// three ids is (min, max, and the middle one by xor).
+    struct FaceKey {
+        std::uint64_t outer;
+        std::uint32_t middle;
+    };
+    static FaceKey key_of(std::uint32_t a, std::uint32_t b, std::uint32_t c) {
+        const std::uint32_t lo = detail::min_id(a, detail::min_id(b, c)), hi = detail::max_id(a, detail::max_id(b, c));
+        return FaceKey{(static_cast<std::uint64_t>(lo) << 32) | hi, a ^ b ^ c ^ lo ^ hi};
+    }
+    /// The slot holding key, or the empty slot where it would go.
+    static std::size_t slot_of(const Removal::Hole& h, const FaceKey& key) {
+        const std::size_t mask = h.faces.size() - 1;
+        const FaceSlot* const table = h.faces.data();
+        std::size_t i = static_cast<std::size_t>(((key.outer + key.middle * 0xD1B54A32D192ED03ull) * 0x9E3779B97F4A7C15ull) >> h.shift);
+        while (table[i].stamp == h.stamp && (table[i].outer != key.outer || table[i].middle != key.middle))
+            i = (i + 1) & mask;
+        return i;
+    }
+    /// Doubles the face table (kept at most half full), keeping its entries.
+    static void grow_faces(Removal::Hole& h) {
+        std::vector<FaceSlot> old(2 * h.faces.size(), FaceSlot{});
+        old.swap(h.faces);
+        h.shift -= 1;
+        for (const FaceSlot& f : old)
+            if (f.stamp == h.stamp) h.faces[slot_of(h, FaceKey{f.outer, f.middle})] = f;
+    }
+
+    /// Face j of new tetrahedron t is a boundary face, a face of another new tetrahedron, or
+    /// new: then entered, and queued for wrapping unless it contains the infinite vertex.
+    void link_face(Removal& out, std::uint32_t t, int j) const {
+        using detail::kFace;
+        Removal::Hole& h = out.hole;
+        detail::TetMesh& m = h.mesh;
+        const std::uint32_t a = m.tets[t].v[kFace[j][0]], b = m.tets[t].v[kFace[j][1]], c = m.tets[t].v[kFace[j][2]];
+        const FaceKey key = key_of(a, b, c);
+        std::size_t i = slot_of(h, key);
+        const std::uint32_t slot = (t << 2) | static_cast<std::uint32_t>(j);
+        if (h.faces[i].stamp == h.stamp) {
+            const FaceSlot& f = h.faces[i];
+            if (f.star != kNone) {
+                if (h.star_hole[f.star] != kNone)
+                    throw Error("DelaunayTriangulation: hole face filled twice (vertex " + std::to_string(out.vertex) + ")");
+                h.star_hole[f.star] = slot;
+                m.tets[t].n[j] = kNone;
+                h.boundary[slot] = f.value;
+                return;
             }
-            if (++used * 2 > capacity) return false;
-            f = FaceSlot{key.outer, key.middle, stamp, slot, kNone};
-            m.tets[t].n[j] = kUnlinked;
-            if (a != kInfinite && b != kInfinite && c != kInfinite) ws.stack.push_back(slot);
-            return true;
-        };
-        // The tetrahedron on the positive side of face (a, b, c): its apex is the link vertex
-        // beyond the face with no other one inside their perturbed circumsphere (the spheres
-        // through a, b, c are ordered, so one pass finds it), or the infinite vertex. The face
-        // itself is linked to where it came from without a lookup: the boundary face of star
-        // tetrahedron `star` (from = its external neighbour + 1) or, when star is kNone, face
-        // slot `from` of an earlier new tetrahedron.
-        auto wrap = [&](std::uint32_t a, std::uint32_t b, std::uint32_t c, std::uint32_t star,
-                        std::uint32_t from) {
-            std::uint32_t t[4] = {kInfinite, a, c, b};  // kFace[0] = {1, 3, 2}: (a, b, c) faces t[0]
-            const PlaneSide side(mesh_.p(a), mesh_.p(b), mesh_.p(c), m.inverse_unit);
-            SphereSide sphere(mesh_.p(a), mesh_.p(b), mesh_.p(c));
-            // x is beyond the face (a, b, c).
-            auto consider = [&](std::uint32_t x, const double* px) PROBEPLACE_ALWAYS_INLINE {
-                if (t[0] != kInfinite) {
-                    int inside = sphere(px);
-                    if (inside == 0) inside = m.perturbed_insphere_exact(t, x);
-                    if (inside <= 0) return;
-                }
-                t[0] = x;
-                sphere.set_apex(px);
-            };
-            if (small_link) {
-                // The link less a, b and c as a bit set: no per-candidate test of which of the
-                // three it is (data-dependent branches that mispredicted often).
-                // Which of them are beyond the face, all at once and without branches (whether
-                // one is, is the question half of them answer each way); the exact test only
-                // for those the filter leaves unsure.
-                const std::uint64_t rest = all_of_link & ~((std::uint64_t(1) << ws.link_index[a]) |
-                                                           (std::uint64_t(1) << ws.link_index[b]) |
-                                                           (std::uint64_t(1) << ws.link_index[c]));
-                std::uint64_t beyond = 0, unsure = 0;
-                side.classify(link_x, link_y, link_z, link_size, &beyond, &unsure);
-                beyond &= rest;
-                unsure &= rest;
-                while (unsure != 0) {
-                    const int i = detail::lowest_bit(unsure);
-                    unsure &= unsure - 1;
-                    if (side.exact(link_xyz + 3 * i) > 0) beyond |= std::uint64_t(1) << i;
-                }
-                while (beyond != 0) {
-                    const int i = detail::lowest_bit(beyond);
-                    beyond &= beyond - 1;
-                    consider(link[i], link_xyz + 3 * i);
-                }
-            } else {
-                for (const std::uint32_t x : out.link)
-                    if (x != a && x != b && x != c && side(mesh_.p(x)) > 0) consider(x, mesh_.p(x));
-            }
-            const std::uint32_t n = m.allocate();
-            Tet& nt = m.tets[n];
-            int source;  // the slot of face (a, b, c) in the new tetrahedron
-            if (t[0] == kInfinite) {
-                nt.v[0] = a; nt.v[1] = b; nt.v[2] = c; nt.v[3] = kInfinite;  // kFace[3] = {0, 1, 2}
-                source = 3;
-            } else {
-                for (int j = 0; j < 4; ++j) nt.v[j] = t[j];
-                source = 0;
-            }
-            if (ws.boundary.size() < 4 * (std::size_t(n) + 1)) ws.boundary.resize(8 * (std::size_t(n) + 1), 0);
-            for (int j = 0; j < 4; ++j) ws.boundary[4 * std::size_t(n) + j] = 0;
-            const std::uint32_t slot = (n << 2) | static_cast<std::uint32_t>(source);
-            if (star != kNone) {
-                ws.star_hole[star] = slot;
-                nt.n[source] = kNone;
-                ws.boundary[slot] = from;
-            } else {
-                nt.n[source] = from;
-                m.tets[from >> 2].n[from & 3u] = slot;
-            }
-            for (int j = 0; j < 4; ++j)
-                if (j != source && !link_face(n, j)) return false;
-            return true;
-        };
-        for (std::uint32_t k = 0; k < faces; ++k) {
-            if (ws.star_hole[k] != kNone) continue;
-            const Tet& tt = mesh_.tets[out.star[k]];
-            int i = 0;
-            while (tt.v[i] != v) ++i;
-            const std::uint32_t a = tt.v[kFace[i][0]], b = tt.v[kFace[i][1]], c = tt.v[kFace[i][2]];
-            if (a == kInfinite || b == kInfinite || c == kInfinite) continue;  // met by hull faces
-            if (!wrap(a, b, c, k, tt.n[i] + 1)) return false;
-            while (!ws.stack.empty()) {
-                const std::uint32_t f = ws.stack.back();
-                ws.stack.pop_back();
-                const Tet& ft = m.tets[f >> 2];
-                const int j = static_cast<int>(f & 3u);
-                if (ft.n[j] != kUnlinked) continue;
-                // the reverse of the face: its positive side is the unfilled one
-                if (!wrap(ft.v[kFace[j][0]], ft.v[kFace[j][2]], ft.v[kFace[j][1]], kNone, f)) return false;
-            }
+            const std::uint32_t u = f.value;
+            if (m.tets[u >> 2].n[u & 3u] != kUnlinked)
+                throw Error("DelaunayTriangulation: hole face shared thrice (vertex " + std::to_string(out.vertex) + ")");
+            m.tets[t].n[j] = u;
+            m.tets[u >> 2].n[u & 3u] = slot;
+            return;
         }
-        for (std::uint32_t k = 0; k < faces; ++k)
-            if (ws.star_hole[k] == kNone)
-                throw Error("DelaunayTriangulation: hole boundary face missing from the link "
-                            "triangulation (vertex " + std::to_string(v) + ")");
-        const std::size_t count = m.tets.size();
-        out.tet_vertices.resize(count);
-        out.tet_neighbors.resize(count);
-        for (std::uint32_t s = 0; s < count; ++s) {
-            const Tet& st = m.tets[s];
-            for (int j = 0; j < 4; ++j) {
-                out.tet_vertices[s][j] = st.v[j];
-                const std::uint32_t b = ws.boundary[4 * std::size_t(s) + j];
-                if (b != 0) {
-                    out.tet_neighbors[s][j] = b - 1;
-                } else {
-                    if (st.n[j] == kUnlinked)
-                        throw Error("DelaunayTriangulation: hole face left open (vertex " + std::to_string(v) + ")");
-                    out.tet_neighbors[s][j] = Removal::kLocal | st.n[j];
-                }
-            }
+        if (++h.used * 2 > h.faces.size()) {
+            grow_faces(h);
+            i = slot_of(h, key);
         }
-        return true;
+        h.faces[i] = FaceSlot{key.outer, key.middle, h.stamp, slot, kNone};
+        m.tets[t].n[j] = kUnlinked;
+        if (a != kInfinite && b != kInfinite && c != kInfinite) h.stack.push_back(slot);
+    }
+
+    /// Builds the tetrahedron on the positive side of face (a, b, c) and links its faces: its
+    /// apex is the link vertex beyond the face with no other one inside their perturbed
+    /// circumsphere (the spheres through a, b, c are ordered, so one pass finds it), or the
+    /// infinite vertex. The face itself is linked to where it came from without a lookup: the
+    /// boundary face of star tetrahedron `star` (from = its external neighbour + 1) or, when star
+    /// is kNone, face slot `from` of an earlier new tetrahedron. Returns the new tetrahedron.
+    std::uint32_t wrap(Workspace& ws, Removal& out, std::uint32_t a, std::uint32_t b, std::uint32_t c,
+                       std::uint32_t star, std::uint32_t from) const {
+        using detail::kFace;
+        Removal::Hole& h = out.hole;
+        detail::TetMesh& m = h.mesh;
+        std::uint32_t t[4] = {kInfinite, a, c, b};  // kFace[0] = {1, 3, 2}: (a, b, c) faces t[0]
+        const PlaneSide side(mesh_.p(a), mesh_.p(b), mesh_.p(c), m.inverse_unit);
+        SphereSide sphere(mesh_.p(a), mesh_.p(b), mesh_.p(c));
+        // x is beyond the face (a, b, c).
+        auto consider = [&](std::uint32_t x, const double* px) PROBEPLACE_ALWAYS_INLINE {
+            if (t[0] != kInfinite) {
+                int inside = sphere(px);
+                if (inside == 0) inside = m.perturbed_insphere_exact(t, x, ws.signs);
+                if (inside <= 0) return;
+            }
+            t[0] = x;
+            sphere.set_apex(px);
+        };
+        const std::size_t link_size = out.link.size();
+        if (link_size <= 64) {
+            const std::uint32_t* const link = out.link.data();
+            const double* const link_xyz = h.link_xyz.data();
+            const double* const link_x = link_xyz + 3 * link_size;  // then the same coordinates
+            const double* const link_y = link_x + link_size;        // as three arrays
+            const double* const link_z = link_y + link_size;
+            // The link less a, b and c as a bit set: no per-candidate test of which of the
+            // three it is (data-dependent branches that mispredicted often).
+            // Which of them are beyond the face, all at once and without branches (whether
+            // one is, is the question half of them answer each way); the exact test only
+            // for those the filter leaves unsure.
+            const std::uint64_t all_of_link = link_size >= 64 ? ~std::uint64_t(0) : (std::uint64_t(1) << link_size) - 1;
+            const std::uint64_t rest = all_of_link & ~((std::uint64_t(1) << ws.link_index[a]) |
+                                                       (std::uint64_t(1) << ws.link_index[b]) |
+                                                       (std::uint64_t(1) << ws.link_index[c]));
+            std::uint64_t beyond = 0, unsure = 0;
+            side.classify(link_x, link_y, link_z, link_size, &beyond, &unsure);
+            beyond &= rest;
+            unsure &= rest;
+            while (unsure != 0) {
+                const int i = detail::lowest_bit(unsure);
+                unsure &= unsure - 1;
+                if (side.exact(link_xyz + 3 * i) > 0) beyond |= std::uint64_t(1) << i;
+            }
+            while (beyond != 0) {
+                const int i = detail::lowest_bit(beyond);
+                beyond &= beyond - 1;
+                consider(link[i], link_xyz + 3 * i);
+            }
+        } else {
+            for (const std::uint32_t x : out.link)
+                if (x != a && x != b && x != c && side(mesh_.p(x)) > 0) consider(x, mesh_.p(x));
+        }
+        const std::uint32_t n = m.allocate();
+        Tet& nt = m.tets[n];
+        int source;  // the slot of face (a, b, c) in the new tetrahedron
+        if (t[0] == kInfinite) {
+            nt.v[0] = a; nt.v[1] = b; nt.v[2] = c; nt.v[3] = kInfinite;  // kFace[3] = {0, 1, 2}
+            source = 3;
+        } else {
+            for (int j = 0; j < 4; ++j) nt.v[j] = t[j];
+            source = 0;
+        }
+        if (h.boundary.size() < 4 * (std::size_t(n) + 1)) h.boundary.resize(8 * (std::size_t(n) + 1), 0);
+        for (int j = 0; j < 4; ++j) h.boundary[4 * std::size_t(n) + j] = 0;
+        const std::uint32_t slot = (n << 2) | static_cast<std::uint32_t>(source);
+        if (star != kNone) {
+            h.star_hole[star] = slot;
+            nt.n[source] = kNone;
+            h.boundary[slot] = from;
+        } else {
+            nt.n[source] = from;
+            m.tets[from >> 2].n[from & 3u] = slot;
+        }
+        for (int j = 0; j < 4; ++j)
+            if (j != source) link_face(out, n, j);
+        return n;
     }
 
     /// star() and link_of_star() with the workspace's stamped marks instead of searches (same

@@ -20,6 +20,7 @@
 /// const float* influence_weights(std::size_t point) const;
 /// int influence_count() const;  // optional: leading slots in use (< kInfluences; the rest unused)
 /// bool trial_removal(std::uint32_t probe, Workspace&, Trial&) const;  // thread-safe
+/// void complete(Trial&, Workspace&) const;  // optional: finishes what commit needs of a trial
 /// void commit(const Trial&);   // only valid for a trial made since the previous commit
 /// ```
 #pragma once
@@ -121,14 +122,18 @@ public:
 
     /// Computes the removal of `probe` and the new weights of every EP in its star, without
     /// modifying anything. Returns false when the probe is dead or extreme.
+    /// Of the tetrahedra that would fill the hole, only those the EPs' walks reach are built
+    /// (commit() and complete() build the rest): on the office grid about half of them.
     bool trial_removal(std::uint32_t probe, Workspace& ws, Trial& trial) const {
         trial.probe = kNone;
-        if (!triangulation_.trial_removal(probe, ws.triangulation, trial.removal)) {
+        DelaunayTriangulation::Workspace& tws = ws.triangulation;
+        DelaunayTriangulation::Removal& removal = trial.removal;
+        if (!triangulation_.begin_removal(probe, tws, removal)) {
             trial.points.clear();
             return false;
         }
         trial.probe = probe;
-        const std::vector<std::uint32_t>& star = trial.removal.star;
+        const std::vector<std::uint32_t>& star = removal.star;
         // Sized once, then filled by index (push_back per field and EP was a tenth of a trial);
         // not cleared first, so a resize fills only what grows.
         // The counting pass also asks for the lists' heads and the EPs' coordinates, which the
@@ -147,53 +152,58 @@ public:
         trial.new_probes.resize(4 * affected);
         trial.new_weights.resize(4 * affected);
         std::size_t i = 0;
-        const detail::TetMesh& m = ws.triangulation.mesh;  // the hole's tetrahedra alone
-        const std::uint32_t hole = static_cast<std::uint32_t>(m.tets.size());
+        const detail::TetMesh& m = removal.hole.mesh;  // the hole's tetrahedra alone, built as needed
         ws.hull_candidates.clear();  // the hole's infinite tetrahedra, gathered when first needed
         bool hull_gathered = false;
         // Every scratch tetrahedron is in the hole; the walk returns kNone where the hole's
-        // boundary stops it, and locate_in then searches the hole.
+        // boundary stops it, and locate_in then searches the whole hole.
         const auto in_hole = [](std::uint32_t) { return true; };
         for (std::size_t k = 0; k < star.size(); ++k) {
-            // The EPs of a star tetrahedron start their walks in the hole tetrahedron behind
-            // its outer face (they were between that face and the removed probe).
-            const std::uint32_t hint = ws.triangulation.star_hole[k] >> 2;
-            const unsigned known = ws.triangulation.star_hole[k] & 3u;  // the star's face
             for (std::uint32_t e = head_[star[k]]; e != kNone; e = node_[e].next) {
                 const double* q = xyz_.data() + 3 * std::size_t(e);
                 Location loc;
                 std::array<std::uint32_t, 3> face{kNone, kNone, kNone};
                 if (!node_[e].clamped) {
-                    loc = triangulation_.locate_in(m, q, m.walk(q, hint, known), in_hole);
-                } else if (face_[e][0] != probe && face_[e][1] != probe && face_[e][2] != probe) {
-                    // The hull face stays; only the tetrahedron behind it is new.
-                    loc.clamped = true;
-                    face = face_[e];
-                    for (std::uint32_t s = 0; s < hole; ++s) {
-                        const auto& v = m.tets[s].v;
-                        if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) continue;
-                        int shared = 0;
-                        for (int j = 0; j < 4; ++j)
-                            shared += (v[j] == face[0]) + (v[j] == face[1]) + (v[j] == face[2]);
-                        if (shared == 3) { loc.tet = s; break; }
-                    }
-                    if (loc.tet == kNone)
-                        throw Error("DelaunayConnectivity: hull face of a clamped point missing from the hole");
-                    for (int j = 0; j < 4; ++j) {
-                        loc.vertices[j] = probes_[4 * e + j];
-                        loc.weights[j] = weights_[4 * e + j];
-                    }
-                    // The fourth vertex (weight 0) is the new tetrahedron's apex.
-                    fix_apex(m.tets[loc.tet].v, loc);
+                    // The walk starts in the hole tetrahedron behind the star tetrahedron's outer
+                    // face (the EP was between that face and the removed probe).
+                    const std::uint32_t behind = triangulation_.hole_behind(tws, removal, static_cast<std::uint32_t>(k));
+                    std::uint32_t found = triangulation_.walk_hole(tws, removal, q, behind >> 2, behind & 3u);
+                    if (found == kNone) triangulation_.complete_removal(tws, removal);  // the search needs all
+                    loc = triangulation_.locate_in(m, q, found, in_hole);
                 } else {
-                    if (!hull_gathered) {
-                        for (std::uint32_t s = 0; s < hole; ++s)
-                            if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) ws.hull_candidates.push_back(s);
-                        hull_gathered = true;
+                    // Clamped EPs search the hole's hull faces: build all of it.
+                    triangulation_.complete_removal(tws, removal);
+                    const std::uint32_t hole = static_cast<std::uint32_t>(m.tets.size());
+                    if (face_[e][0] != probe && face_[e][1] != probe && face_[e][2] != probe) {
+                        // The hull face stays; only the tetrahedron behind it is new.
+                        loc.clamped = true;
+                        face = face_[e];
+                        for (std::uint32_t s = 0; s < hole; ++s) {
+                            const auto& v = m.tets[s].v;
+                            if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) continue;
+                            int shared = 0;
+                            for (int j = 0; j < 4; ++j)
+                                shared += (v[j] == face[0]) + (v[j] == face[1]) + (v[j] == face[2]);
+                            if (shared == 3) { loc.tet = s; break; }
+                        }
+                        if (loc.tet == kNone)
+                            throw Error("DelaunayConnectivity: hull face of a clamped point missing from the hole");
+                        for (int j = 0; j < 4; ++j) {
+                            loc.vertices[j] = probes_[4 * e + j];
+                            loc.weights[j] = weights_[4 * e + j];
+                        }
+                        // The fourth vertex (weight 0) is the new tetrahedron's apex.
+                        fix_apex(m.tets[loc.tet].v, loc);
+                    } else {
+                        if (!hull_gathered) {
+                            for (std::uint32_t s = 0; s < hole; ++s)
+                                if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) ws.hull_candidates.push_back(s);
+                            hull_gathered = true;
+                        }
+                        loc = triangulation_.clamp_among(m, q, ws.hull_candidates.data(),
+                                                         ws.hull_candidates.size());
+                        face = clamped_face(loc);
                     }
-                    loc = triangulation_.clamp_among(m, q, ws.hull_candidates.data(),
-                                                     ws.hull_candidates.size());
-                    face = clamped_face(loc);
                 }
                 trial.points[i] = e;
                 trial.local_tet[i] = loc.tet;
@@ -209,10 +219,23 @@ public:
         return true;
     }
 
+    /// Builds the rest of a trial's retriangulation, which commit() needs (optional: commit
+    /// does it on a copy otherwise). The simplifier calls it once for the winner, before its
+    /// commit is repeated on every replica.
+    void complete(Trial& trial, Workspace& ws) const {
+        if (trial.probe != kNone) triangulation_.complete_removal(ws.triangulation, trial.removal);
+    }
+
     /// Applies a trial made since the previous commit.
     void commit(const Trial& trial) {
-        for (const std::uint32_t t : trial.removal.star) head_[t] = kNone;
-        triangulation_.commit(trial.removal, &new_tets_);
+        const DelaunayTriangulation::Removal* removal = &trial.removal;
+        if (!removal->complete && trial.probe != kNone) {
+            completing_ = trial.removal;
+            triangulation_.complete_removal(completing_ws_, completing_);
+            removal = &completing_;
+        }
+        for (const std::uint32_t t : removal->star) head_[t] = kNone;
+        triangulation_.commit(*removal, &new_tets_);
         if (head_.size() < triangulation_.mesh().tets.size())
             head_.resize(triangulation_.mesh().tets.size(), kNone);
         for (std::size_t i = 0; i < trial.points.size(); ++i) {
@@ -268,6 +291,9 @@ private:
     std::vector<std::uint32_t> probes_;
     std::vector<float> weights_;
     std::vector<std::uint32_t> new_tets_;
+    // commit() of a trial nobody completed: a copy, completed here.
+    DelaunayTriangulation::Removal completing_;
+    DelaunayTriangulation::Workspace completing_ws_;
 };
 
 }  // namespace probeplace

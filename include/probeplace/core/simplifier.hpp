@@ -144,6 +144,14 @@ struct replicable : std::false_type {};
 template <class C>
 struct replicable<C, std::void_t<decltype(C::kReplicable)>> : std::bool_constant<C::kReplicable> {};
 
+/// C::complete(trial, workspace) where C has it (a trial that builds only what its cost needs).
+template <class C, class = void>
+struct has_complete : std::false_type {};
+template <class C>
+struct has_complete<C, std::void_t<decltype(std::declval<const C&>().complete(
+                           std::declval<typename C::Trial&>(), std::declval<typename C::Workspace&>()))>>
+    : std::true_type {};
+
 inline std::size_t target_of(const SimplifySettings& s, std::size_t n) {
     std::size_t target = 0;
     if (s.target_count > 0) target = s.target_count;
@@ -288,6 +296,9 @@ public:
                 record.stop = StopReason::tolerance;
                 return record;
             }
+            // The winner's trial gets what commit needs, once, before its commit is repeated
+            // on the replicas (Delaunay: the hole's tetrahedra no EP reached).
+            if constexpr (detail::has_complete<C>::value) c_.complete(slot->trial, workers_[0]->workspace);
             // With replicas one commit behind (always, in eager mode), the caller's own commit
             // waits for the next batch, where it runs beside the workers' (the serial part of a
             // step was ~3 us, mostly this commit). Until then only the EP errors, the record
