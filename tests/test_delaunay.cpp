@@ -431,16 +431,24 @@ TEST(Delaunay, HoleWalkStopsAtTheHoleBoundaryAndLocationSearchesTheHole) {
 // (its state lives in the Removal); committed, it keeps the mesh equal to a fresh build.
 TEST(Delaunay, PartialRemovalCompletesToTheFullRemoval) {
     struct Input { const char* name; std::vector<glm::dvec3> points; };
+    // A sphere's points and its centre: the centre's link has more than 64 vertices (the
+    // gift wrapping's other path).
+    std::vector<glm::dvec3> round;
+    std::mt19937 spread(17);
+    std::normal_distribution<double> n(0.0, 1.0);
+    for (int i = 0; i < 120; ++i) round.push_back(glm::normalize(glm::dvec3(n(spread), n(spread), n(spread))) * 3.0);
+    round.push_back({0.0, 0.0, 0.0});
     for (const Input& in : {Input{"grid", grid(6, 5, 4)}, Input{"random", random_points(300, 12)},
-                            Input{"ball", ball_points(3)}}) {
+                            Input{"ball", ball_points(3)}, Input{"round", round}}) {
         DelaunayTriangulation dt;
         dt.build(in.points.data(), in.points.size());
         DelaunayTriangulation::Workspace ws;
         DelaunayTriangulation::Removal full, partial, other;
         std::mt19937 rng(5);
         std::uniform_real_distribution<double> u(0.05, 1.0);
-        std::size_t fewer = 0, walks = 0, trials = 0;
-        for (std::uint32_t v = 0; v < in.points.size(); v += 2) {
+        std::size_t fewer = 0, walks = 0, trials = 0, large = 0;
+        const auto last = static_cast<std::uint32_t>(in.points.size() - 1);
+        for (std::uint32_t v = 0; v < in.points.size(); v = v + 2 > last && v < last ? last : v + 2) {
             if (dt.is_extreme(v)) {
                 EXPECT_FALSE(dt.begin_removal(v, ws, partial));
                 continue;
@@ -468,6 +476,7 @@ TEST(Delaunay, PartialRemovalCompletesToTheFullRemoval) {
                 ++walks;
             }
             fewer += m.tets.size() < full.tet_vertices.size();
+            large += partial.link.size() > 64;
             // Another trial on the same workspace, then completion.
             const std::uint32_t w = (v + 7) % static_cast<std::uint32_t>(in.points.size());
             dt.trial_removal(w, ws, other);
@@ -481,9 +490,12 @@ TEST(Delaunay, PartialRemovalCompletesToTheFullRemoval) {
                 ++trials;
             }
         }
+        // On the sphere every point but the centre is extreme: one trial there.
+        const std::size_t at_least = in.name == std::string("round") ? 1 : 6;
         EXPECT_GT(walks, 20u) << in.name;
-        EXPECT_GT(fewer, 5u) << in.name;  // the partial ones built less before completion
-        EXPECT_GT(trials, 5u) << in.name;
+        EXPECT_GE(fewer, at_least) << in.name;  // the partial ones built less before completion
+        EXPECT_GE(trials, at_least) << in.name;
+        EXPECT_EQ(large, at_least == 1 ? 1u : 0u) << in.name;
         EXPECT_EQ(check(dt).error, "") << in.name;
         EXPECT_EQ(test::canonical(dt.tetrahedra()), fresh_build(dt)) << in.name;
     }

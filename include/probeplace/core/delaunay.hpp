@@ -341,7 +341,6 @@ public:
 
     /// perturbed_insphere without its filter, for callers whose own filter just failed on the
     /// same determinant (the filter would fail too).
-    // Out of line, so that the filter in front of it is inlined into the conflict tests.
     int perturbed_insphere_exact(const std::uint32_t* v, std::uint32_t qid) const {
         return perturbed_insphere_exact(v, qid, cache_);
     }
@@ -351,8 +350,9 @@ public:
         std::uint32_t ids[5] = {0, 0, 0, 0, 0};
         std::int8_t sign = 2;
     };
-    /// perturbed_insphere_exact with the cache given: a trial removal's hole meshes, one per
-    /// trial kept, share their thread's.
+    /// perturbed_insphere_exact with the cache given: a trial removal's hole meshes (one per
+    /// trial kept) share their thread's, in its Workspace.
+    // Out of line, so that the filter in front of it is inlined into the conflict tests.
 #if defined(__GNUC__)
     __attribute__((noinline))
 #endif
@@ -821,6 +821,7 @@ public:
         index_link(ws, out);
         Removal::Hole& h = out.hole;
         detail::TetMesh& m = h.mesh;
+        m.xyz = xyz_.data();  // it may come from a copy of this triangulation (the same coordinates)
         const std::uint32_t v = out.vertex;
         const std::size_t faces = out.star.size();
         // From every unwrapped boundary face, then from every face the wrapping opens.
