@@ -800,13 +800,8 @@ public:
     /// TetMesh::walk in the hole's mesh, building the tetrahedra it crosses into.
     std::uint32_t walk_hole(Workspace& ws, Removal& out, const double* q, std::uint32_t hint,
                             unsigned known) const {
-        using detail::kFace;
         return out.hole.mesh.walk_with(q, hint, known, [&](std::uint32_t t, int j) {
-            const std::uint32_t n = out.hole.mesh.tets[t].n[j];
-            if (n != kUnlinked) return n;
-            const Tet ft = out.hole.mesh.tets[t];  // the reverse of the face: its positive side is unfilled
-            wrap(ws, out, ft.v[kFace[j][0]], ft.v[kFace[j][2]], ft.v[kFace[j][1]], kNone,
-                 (t << 2) | static_cast<std::uint32_t>(j));
+            if (out.hole.mesh.tets[t].n[j] == kUnlinked) wrap_across(ws, out, t, j);
             return out.hole.mesh.tets[t].n[j];
         });
     }
@@ -814,7 +809,6 @@ public:
     /// Builds the hole's remaining tetrahedra and fills tet_vertices and tet_neighbors (any
     /// workspace; a no-op on a complete removal).
     void complete_removal(Workspace& ws, Removal& out) const {
-        using detail::kFace;
         if (out.complete) return;
         if (out.vertex == kNone || out.generation != generation_)
             throw Error("DelaunayTriangulation::complete_removal: stale or empty removal");
@@ -824,29 +818,21 @@ public:
         m.xyz = xyz_.data();  // it may come from a copy of this triangulation (the same coordinates)
         const std::uint32_t v = out.vertex;
         const std::size_t faces = out.star.size();
-        // From every unwrapped boundary face, then from every face the wrapping opens.
+        // From every unwrapped boundary face (those through the infinite vertex are met by hull
+        // faces), then from every face the wrapping opens.
         auto drain = [&] {
             while (!h.stack.empty()) {
                 const std::uint32_t f = h.stack.back();
                 h.stack.pop_back();
-                const Tet ft = m.tets[f >> 2];
-                const int j = static_cast<int>(f & 3u);
-                if (ft.n[j] != kUnlinked) continue;
-                // the reverse of the face: its positive side is the unfilled one
-                wrap(ws, out, ft.v[kFace[j][0]], ft.v[kFace[j][2]], ft.v[kFace[j][1]], kNone, f);
+                if (m.tets[f >> 2].n[f & 3u] == kUnlinked) wrap_across(ws, out, f >> 2, static_cast<int>(f & 3u));
             }
         };
         drain();
-        for (std::uint32_t k = 0; k < faces; ++k) {
-            if (h.star_hole[k] != kNone) continue;
-            const Tet& tt = mesh_.tets[out.star[k]];
-            int i = 0;
-            while (tt.v[i] != v) ++i;
-            const std::uint32_t a = tt.v[kFace[i][0]], b = tt.v[kFace[i][1]], c = tt.v[kFace[i][2]];
-            if (a == kInfinite || b == kInfinite || c == kInfinite) continue;  // met by hull faces
-            wrap(ws, out, a, b, c, k, tt.n[i] + 1);
-            drain();
-        }
+        for (std::uint32_t k = 0; k < faces; ++k)
+            if (h.star_hole[k] == kNone) {
+                hole_behind(ws, out, k);
+                drain();
+            }
         for (std::uint32_t k = 0; k < faces; ++k)
             if (h.star_hole[k] == kNone)
                 throw Error("DelaunayTriangulation: hole boundary face missing from the link "
@@ -1112,6 +1098,15 @@ private:
         h.faces[i] = FaceSlot{key.outer, key.middle, h.stamp, slot, kNone};
         m.tets[t].n[j] = kUnlinked;
         if (a != kInfinite && b != kInfinite && c != kInfinite) h.stack.push_back(slot);
+    }
+
+    /// wrap() of the unlinked face j of hole tetrahedron t, from its other side (the reverse of
+    /// the face: its positive side is the unfilled one).
+    void wrap_across(Workspace& ws, Removal& out, std::uint32_t t, int j) const {
+        using detail::kFace;
+        const Tet ft = out.hole.mesh.tets[t];
+        wrap(ws, out, ft.v[kFace[j][0]], ft.v[kFace[j][2]], ft.v[kFace[j][1]], kNone,
+             (t << 2) | static_cast<std::uint32_t>(j));
     }
 
     /// Builds the tetrahedron on the positive side of face (a, b, c) and links its faces: its
