@@ -196,6 +196,12 @@ public:
     /// The slot of the infinite vertex (always 3: init() puts it there and every later
     /// tetrahedron copies its slots from an existing one, replacing a finite vertex), or -1.
     static int infinite_index(const Tet& t) { return t.v[3] == kInfinite ? 3 : -1; }
+    /// The slot of vertex x in t, which must hold it (without branches: which slot it is, is
+    /// unpredictable).
+    static int index_of(const Tet& t, std::uint32_t x) {
+        const unsigned at1 = t.v[1] == x, at2 = t.v[2] == x, at3 = t.v[3] == x;
+        return static_cast<int>(at1 | (at2 << 1) | at3 | (at3 << 1));  // (GCC branched on a sum of products)
+    }
     std::size_t live_count() const { return tets.size() - free_list.size(); }
 
     std::uint32_t allocate() {
@@ -789,8 +795,7 @@ public:
         using detail::kFace;
         if (out.hole.star_hole[k] == kNone) {
             const Tet& tt = mesh_.tets[out.star[k]];
-            int i = 0;
-            while (tt.v[i] != out.vertex) ++i;
+            const int i = detail::TetMesh::index_of(tt, out.vertex);
             const std::uint32_t a = tt.v[kFace[i][0]], b = tt.v[kFace[i][1]], c = tt.v[kFace[i][2]];
             if (a != kInfinite && b != kInfinite && c != kInfinite) wrap(ws, out, a, b, c, k, tt.n[i] + 1);
         }
@@ -1015,8 +1020,7 @@ private:
         }
         for (std::uint32_t k = 0; k < faces; ++k) {
             const Tet& tt = mesh_.tets[out.star[k]];
-            int i = 0;
-            while (tt.v[i] != out.vertex) ++i;
+            const int i = detail::TetMesh::index_of(tt, out.vertex);
             const FaceKey key = key_of(tt.v[kFace[i][0]], tt.v[kFace[i][1]], tt.v[kFace[i][2]]);
             h.faces[slot_of(h, key)] = FaceSlot{key.outer, key.middle, h.stamp, tt.n[i] + 1, k};
         }
@@ -1188,49 +1192,80 @@ private:
             nt.n[source] = from;
             m.tets[from >> 2].n[from & 3u] = slot;
         }
-        for (int j = 0; j < 4; ++j)
-            if (j != source) link_face(out, n, j);
+        for (int k = 0; k < 3; ++k) link_face(out, n, k + (k >= source));  // the other faces, in order
         return n;
     }
 
     /// star() and link_of_star() with the workspace's stamped marks instead of searches (same
     /// star order: the same breadth-first traversal; the link in order of discovery).
+    /// Without data-dependent branches: which of a tetrahedron's neighbours and vertices are new
+    /// is a coin toss the predictor lost (this loop made 14% of an office-case run's
+    /// mispredictions in cachegrind's branch simulation), so each candidate is written at the end of its list and counted in only
+    /// when new. vertex_mark has one slot more, at live_.size(), for the infinite vertex.
     void gather_star_and_link(std::uint32_t v, Workspace& ws, Removal& out) const {
         if (ws.tet_mark.size() < mesh_.tets.size()) ws.tet_mark.resize(mesh_.tets.size(), 0);
-        if (ws.vertex_mark.size() < live_.size()) ws.vertex_mark.resize(live_.size(), 0);
+        if (ws.vertex_mark.size() < live_.size() + 1) ws.vertex_mark.resize(live_.size() + 1, 0);
         if (++ws.mark == 0) {
             std::fill(ws.tet_mark.begin(), ws.tet_mark.end(), 0u);
             std::fill(ws.vertex_mark.begin(), ws.vertex_mark.end(), 0u);
             ws.mark = 1;
         }
         const std::uint32_t mark = ws.mark;
-        out.star.clear();
-        out.link.clear();
         out.on_hull = false;
         const std::uint32_t first = vertex_tet_[v];
-        if (first == kNone) return;
-        out.star.push_back(first);
-        ws.tet_mark[first] = mark;
-        ws.vertex_mark[v] = mark;
-        for (std::size_t head = 0; head < out.star.size(); ++head) {
-            const Tet& t = mesh_.tets[out.star[head]];
+        if (first == kNone) {
+            out.star.clear();
+            out.link.clear();
+            return;
+        }
+        // Room for the four entries a tetrahedron writes (resizing to the capacity does not
+        // allocate); trimmed to the counts at the end.
+        const auto room = [](std::vector<std::uint32_t>& list, std::size_t needed) {
+            if (list.size() < needed) list.resize(std::max({needed, 2 * list.size(), list.capacity()}));
+            return list.data();
+        };
+        std::uint32_t* star = room(out.star, 5);
+        std::uint32_t* link = room(out.link, 4);
+        std::uint32_t* const tet_mark = ws.tet_mark.data();
+        std::uint32_t* const vertex_mark = ws.vertex_mark.data();
+        const Tet* const tets = mesh_.tets.data();
+        const std::uint32_t infinite_slot = static_cast<std::uint32_t>(live_.size());
+        std::size_t stars = 1, links = 0;
+        bool on_hull = false;
+        star[0] = first;
+        tet_mark[first] = mark;
+        vertex_mark[v] = mark;
+        for (std::size_t head = 0; head < stars; ++head) {
+            const Tet t = tets[star[head]];  // a copy: the stores below may alias it
+            if (stars + 4 > out.star.size()) star = room(out.star, stars + 4);
+            if (links + 4 > out.link.size()) link = room(out.link, links + 4);
+            // All four slots, in order: v's own slot adds nothing (its vertex is marked, and
+            // the tetrahedron across its face holds no v, so marking it is harmless), which
+            // spares finding it. Only slot 3 can hold the infinite vertex (TetMesh::infinite_index).
             for (int i = 0; i < 4; ++i) {
                 const std::uint32_t w = t.v[i];
-                if (w == v) continue;  // faces containing v lead to other star tets
                 const std::uint32_t nb = t.n[i] >> 2;
-                if (ws.tet_mark[nb] != mark) {
-                    ws.tet_mark[nb] = mark;
-                    PROBEPLACE_PREFETCH(&mesh_.tets[nb]);  // read when the search reaches it
-                    out.star.push_back(nb);
+                const bool new_tet = tet_mark[nb] != mark && w != v;
+                tet_mark[nb] = mark;
+                PROBEPLACE_PREFETCH(&tets[nb]);  // read when the search reaches it
+                star[stars] = nb;
+                stars += new_tet;
+                bool infinite = false;
+                std::uint32_t slot = w;
+                if (i == 3) {  // resolved at compile time once the loop is unrolled
+                    infinite = w == kInfinite;
+                    on_hull |= infinite;
+                    slot = w ^ ((w ^ infinite_slot) & (0u - infinite));  // infinite ? infinite_slot : w
                 }
-                if (w == kInfinite) {
-                    out.on_hull = true;
-                } else if (ws.vertex_mark[w] != mark) {
-                    ws.vertex_mark[w] = mark;
-                    out.link.push_back(w);
-                }
+                const bool new_vertex = vertex_mark[slot] != mark && !infinite;
+                vertex_mark[slot] = mark;
+                link[links] = w;
+                links += new_vertex;
             }
         }
+        out.star.resize(stars);
+        out.link.resize(links);
+        out.on_hull = on_hull;
     }
 
     void link_of_star(std::uint32_t v, const std::vector<std::uint32_t>& s,
@@ -1300,7 +1335,7 @@ private:
         }
     }
 
-    void fill_weights(const std::uint32_t* v, const double* q, Location& loc) const {
+    PROBEPLACE_ALWAYS_INLINE void fill_weights(const std::uint32_t* v, const double* q, Location& loc) const {
         std::uint32_t ids[4] = {v[0], v[1], v[2], v[3]};
         detail::sort_ids<4>(ids);
         for (int i = 0; i < 4; ++i) loc.vertices[i] = ids[i];

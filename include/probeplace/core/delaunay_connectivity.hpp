@@ -28,6 +28,7 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "probeplace/core/delaunay.hpp"
@@ -47,6 +48,7 @@ public:
     struct Workspace {
         DelaunayTriangulation::Workspace triangulation;
         std::vector<std::uint32_t> hull_candidates;
+        std::vector<std::pair<std::uint32_t, std::uint32_t>> members;  // a trial's (EP, star tetrahedron)
     };
 
     struct Trial {
@@ -134,86 +136,88 @@ public:
         }
         trial.probe = probe;
         const std::vector<std::uint32_t>& star = removal.star;
+        // The star tetrahedra's EP lists are read once, into (EP, star tetrahedron) pairs: their
+        // lengths (mostly 0 or 1) made each list's last test a misprediction, twice when a
+        // counting pass and the loop below both walked them. This pass also asks for the lists'
+        // heads and the EPs' coordinates, which the walks below read: on large sets these are
+        // misses, and issued together they overlap.
+        std::vector<std::pair<std::uint32_t, std::uint32_t>>& members = ws.members;
+        members.clear();
+        for (const std::uint32_t t : star) PROBEPLACE_PREFETCH(&head_[t]);
+        for (std::uint32_t k = 0; k < star.size(); ++k)
+            for (std::uint32_t e = head_[star[k]]; e != kNone; e = node_[e].next) {
+                PROBEPLACE_PREFETCH(xyz_.data() + 3 * std::size_t(e));
+                members.emplace_back(e, k);
+            }
+        const std::size_t affected = members.size();
         // Sized once, then filled by index (push_back per field and EP was a tenth of a trial);
         // not cleared first, so a resize fills only what grows.
-        // The counting pass also asks for the lists' heads and the EPs' coordinates, which the
-        // walks below read: on large sets these are misses, and issued together they overlap.
-        std::size_t affected = 0;
-        for (const std::uint32_t t : star) PROBEPLACE_PREFETCH(&head_[t]);
-        for (const std::uint32_t t : star)
-            for (std::uint32_t e = head_[t]; e != kNone; e = node_[e].next) {
-                PROBEPLACE_PREFETCH(xyz_.data() + 3 * std::size_t(e));
-                ++affected;
-            }
         trial.points.resize(affected);
         trial.local_tet.resize(affected);
         trial.clamped.resize(affected);
         trial.new_faces.resize(affected);
         trial.new_probes.resize(4 * affected);
         trial.new_weights.resize(4 * affected);
-        std::size_t i = 0;
         const detail::TetMesh& m = removal.hole.mesh;  // the hole's tetrahedra alone, built as needed
         ws.hull_candidates.clear();  // the hole's infinite tetrahedra, gathered when first needed
         bool hull_gathered = false;
         // Every scratch tetrahedron is in the hole; the walk returns kNone where the hole's
         // boundary stops it, and locate_in then searches the whole hole.
         const auto in_hole = [](std::uint32_t) { return true; };
-        for (std::size_t k = 0; k < star.size(); ++k) {
-            for (std::uint32_t e = head_[star[k]]; e != kNone; e = node_[e].next) {
-                const double* q = xyz_.data() + 3 * std::size_t(e);
-                Location loc;
-                std::array<std::uint32_t, 3> face{kNone, kNone, kNone};
-                if (!node_[e].clamped) {
-                    // The walk starts in the hole tetrahedron behind the star tetrahedron's outer
-                    // face (the EP was between that face and the removed probe).
-                    const std::uint32_t behind = triangulation_.hole_behind(tws, removal, static_cast<std::uint32_t>(k));
-                    std::uint32_t found = triangulation_.walk_hole(tws, removal, q, behind >> 2, behind & 3u);
-                    if (found == kNone) triangulation_.complete_removal(tws, removal);  // the search needs all
-                    loc = triangulation_.locate_in(m, q, found, in_hole);
-                } else {
-                    // Clamped EPs search the hole's hull faces: build all of it.
-                    triangulation_.complete_removal(tws, removal);
-                    const std::uint32_t hole = static_cast<std::uint32_t>(m.tets.size());
-                    if (face_[e][0] != probe && face_[e][1] != probe && face_[e][2] != probe) {
-                        // The hull face stays; only the tetrahedron behind it is new.
-                        loc.clamped = true;
-                        face = face_[e];
-                        for (std::uint32_t s = 0; s < hole; ++s) {
-                            const auto& v = m.tets[s].v;
-                            if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) continue;
-                            int shared = 0;
-                            for (int j = 0; j < 4; ++j)
-                                shared += (v[j] == face[0]) + (v[j] == face[1]) + (v[j] == face[2]);
-                            if (shared == 3) { loc.tet = s; break; }
-                        }
-                        if (loc.tet == kNone)
-                            throw Error("DelaunayConnectivity: hull face of a clamped point missing from the hole");
-                        for (int j = 0; j < 4; ++j) {
-                            loc.vertices[j] = probes_[4 * e + j];
-                            loc.weights[j] = weights_[4 * e + j];
-                        }
-                        // The fourth vertex (weight 0) is the new tetrahedron's apex.
-                        fix_apex(m.tets[loc.tet].v, loc);
-                    } else {
-                        if (!hull_gathered) {
-                            for (std::uint32_t s = 0; s < hole; ++s)
-                                if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) ws.hull_candidates.push_back(s);
-                            hull_gathered = true;
-                        }
-                        loc = triangulation_.clamp_among(m, q, ws.hull_candidates.data(),
-                                                         ws.hull_candidates.size());
-                        face = clamped_face(loc);
+        for (std::size_t i = 0; i < affected; ++i) {
+            const std::uint32_t e = members[i].first, k = members[i].second;
+            const double* q = xyz_.data() + 3 * std::size_t(e);
+            Location loc;
+            std::array<std::uint32_t, 3> face{kNone, kNone, kNone};
+            if (!node_[e].clamped) {
+                // The walk starts in the hole tetrahedron behind the star tetrahedron's outer
+                // face (the EP was between that face and the removed probe).
+                const std::uint32_t behind = triangulation_.hole_behind(tws, removal, static_cast<std::uint32_t>(k));
+                std::uint32_t found = triangulation_.walk_hole(tws, removal, q, behind >> 2, behind & 3u);
+                if (found == kNone) triangulation_.complete_removal(tws, removal);  // the search needs all
+                loc = triangulation_.locate_in(m, q, found, in_hole);
+            } else {
+                // Clamped EPs search the hole's hull faces: build all of it.
+                triangulation_.complete_removal(tws, removal);
+                const std::uint32_t hole = static_cast<std::uint32_t>(m.tets.size());
+                if (face_[e][0] != probe && face_[e][1] != probe && face_[e][2] != probe) {
+                    // The hull face stays; only the tetrahedron behind it is new.
+                    loc.clamped = true;
+                    face = face_[e];
+                    for (std::uint32_t s = 0; s < hole; ++s) {
+                        const auto& v = m.tets[s].v;
+                        if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) continue;
+                        int shared = 0;
+                        for (int j = 0; j < 4; ++j)
+                            shared += (v[j] == face[0]) + (v[j] == face[1]) + (v[j] == face[2]);
+                        if (shared == 3) { loc.tet = s; break; }
                     }
+                    if (loc.tet == kNone)
+                        throw Error("DelaunayConnectivity: hull face of a clamped point missing from the hole");
+                    for (int j = 0; j < 4; ++j) {
+                        loc.vertices[j] = probes_[4 * e + j];
+                        loc.weights[j] = weights_[4 * e + j];
+                    }
+                    // The fourth vertex (weight 0) is the new tetrahedron's apex.
+                    fix_apex(m.tets[loc.tet].v, loc);
+                } else {
+                    if (!hull_gathered) {
+                        for (std::uint32_t s = 0; s < hole; ++s)
+                            if (detail::TetMesh::infinite_index(m.tets[s]) >= 0) ws.hull_candidates.push_back(s);
+                        hull_gathered = true;
+                    }
+                    loc = triangulation_.clamp_among(m, q, ws.hull_candidates.data(),
+                                                     ws.hull_candidates.size());
+                    face = clamped_face(loc);
                 }
-                trial.points[i] = e;
-                trial.local_tet[i] = loc.tet;
-                trial.clamped[i] = loc.clamped ? 1 : 0;
-                trial.new_faces[i] = face;
-                for (int j = 0; j < 4; ++j) {
-                    trial.new_probes[4 * i + j] = loc.vertices[j];
-                    trial.new_weights[4 * i + j] = static_cast<float>(loc.weights[j]);
-                }
-                ++i;
+            }
+            trial.points[i] = e;
+            trial.local_tet[i] = loc.tet;
+            trial.clamped[i] = loc.clamped ? 1 : 0;
+            trial.new_faces[i] = face;
+            for (int j = 0; j < 4; ++j) {
+                trial.new_probes[4 * i + j] = loc.vertices[j];
+                trial.new_weights[4 * i + j] = static_cast<float>(loc.weights[j]);
             }
         }
         return true;

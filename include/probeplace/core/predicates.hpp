@@ -303,7 +303,7 @@ constexpr double kEpsilon = 1.1102230246251565e-16;  // 2^-53
 constexpr double kOrientBound = (7.0 + 56.0 * kEpsilon) * kEpsilon;
 constexpr double kInsphereBound = (16.0 + 224.0 * kEpsilon) * kEpsilon;
 
-inline int sign_of(double x) { return x > 0.0 ? 1 : (x < 0.0 ? -1 : 0); }
+inline int sign_of(double x) { return (x > 0.0) - (x < 0.0); }  // no branches: signs are coin tosses
 
 }  // namespace detail
 
@@ -413,9 +413,11 @@ __attribute__((noinline))
 inline int orient3d_lattice_exact(const double* a, const double* b, const double* c, const double* d,
                                   double inverse_unit) {
     // Four points with one coordinate in common lie in an axis-aligned plane: what grids send
-    // here most of the time, answered without the determinant.
-    for (int k = 0; k < 3; ++k)
-        if (a[k] == b[k] && a[k] == c[k] && a[k] == d[k]) return 0;
+    // here most of the time, answered without the determinant (and with one branch, not nine
+    // that mispredicted).
+    bool axis_plane = false;
+    for (int k = 0; k < 3; ++k) axis_plane |= (a[k] == b[k]) & (a[k] == c[k]) & (a[k] == d[k]);
+    if (axis_plane) return 0;
     double d9[9];
     orient3d_differences(a, b, c, d, d9);
 #if defined(PROBEPLACE_HAS_INT128)
