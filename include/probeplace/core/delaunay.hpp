@@ -1200,8 +1200,9 @@ private:
     /// star order: the same breadth-first traversal; the link in order of discovery).
     /// Without data-dependent branches: which of a tetrahedron's neighbours and vertices are new
     /// is a coin toss the predictor lost (this loop made 14% of an office-case run's
-    /// mispredictions in cachegrind's branch simulation), so each candidate is written at the end of its list and counted in only
-    /// when new. vertex_mark has one slot more, at live_.size(), for the infinite vertex.
+    /// mispredictions in cachegrind's branch simulation), so each candidate is written at the
+    /// end of its list and counted in only when new. vertex_mark has one slot more, at
+    /// live_.size(), for the infinite vertex.
     void gather_star_and_link(std::uint32_t v, Workspace& ws, Removal& out) const {
         if (ws.tet_mark.size() < mesh_.tets.size()) ws.tet_mark.resize(mesh_.tets.size(), 0);
         if (ws.vertex_mark.size() < live_.size() + 1) ws.vertex_mark.resize(live_.size() + 1, 0);
