@@ -3,8 +3,12 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <functional>
 #include <random>
+#include <stdexcept>
+#include <string>
+#include <thread>
 
 #include "probeplace/knn.hpp"
 
@@ -303,6 +307,54 @@ TEST(ThreadPool, EveryJobRunsOnceOnAValidWorker) {
             }
             for (std::size_t i = 0; i < count; ++i) ASSERT_EQ(runs[i].load(), 1) << threads << " " << round << " " << i;
             ASSERT_EQ(bad_worker.load(), 0);
+        }
+    }
+}
+
+// A job or prologue that throws, on the caller or on a worker thread, makes run() and
+// run_owned() rethrow that exception on the caller after every worker has stopped (no job runs
+// twice, none runs after the call returns), and the pool then runs the next batch in full.
+TEST(ThreadPool, AThrowingJobIsRethrownOnTheCallerAndThePoolStaysUsable) {
+    for (const unsigned threads : {1u, 2u, 3u}) {
+        ThreadPool pool(threads);
+        const std::size_t count = 24;
+        for (unsigned where = 0; where < threads + 2; ++where) {
+            // where < threads: job 5 of worker `where`'s own range throws (run_owned);
+            // threads: job 11 throws (run); threads + 1: worker threads - 1's prologue throws.
+            std::vector<std::atomic<int>> runs(count);
+            std::atomic<int> late{0};
+            std::atomic<bool> returned{false};
+            std::vector<std::size_t> bounds(threads + 1);
+            for (unsigned w = 0; w <= threads; ++w) bounds[w] = count * w / threads;
+            const std::size_t bad = where < threads ? bounds[where] + 5 : 11;
+            const std::function<void(std::size_t, unsigned)> job = [&](std::size_t i, unsigned) {
+                if (returned.load()) late.fetch_add(1);
+                runs[i].fetch_add(1);
+                if (where <= threads && i == bad) throw std::runtime_error("job " + std::to_string(i));
+                std::this_thread::sleep_for(std::chrono::microseconds(200));  // the others are still busy
+            };
+            const std::function<void(unsigned)> prologue = [&](unsigned w) {
+                if (where == threads + 1 && w == threads - 1) throw std::runtime_error("prologue");
+            };
+            std::string message;
+            try {
+                if (where == threads) pool.run(count, job);
+                else pool.run_owned(bounds.data(), job, &prologue);
+            } catch (const std::runtime_error& e) {
+                message = e.what();
+            }
+            returned.store(true);
+            std::this_thread::sleep_for(std::chrono::milliseconds(2));
+            EXPECT_EQ(message, where == threads + 1 ? "prologue" : "job " + std::to_string(bad)) << threads << " " << where;
+            EXPECT_EQ(late.load(), 0) << threads << " " << where;
+            for (std::size_t i = 0; i < count; ++i) EXPECT_LE(runs[i].load(), 1) << threads << " " << where << " " << i;
+            if (where <= threads) {
+                EXPECT_EQ(runs[bad].load(), 1);
+            }
+            // The next batch runs every job once.
+            std::vector<std::atomic<int>> again(count);
+            pool.run(count, [&](std::size_t i, unsigned) { again[i].fetch_add(1); });
+            for (std::size_t i = 0; i < count; ++i) ASSERT_EQ(again[i].load(), 1) << threads << " " << where;
         }
     }
 }

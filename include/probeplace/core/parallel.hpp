@@ -8,6 +8,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstddef>
+#include <exception>
 #include <functional>
 #include <mutex>
 #include <thread>
@@ -22,6 +23,12 @@ namespace probeplace {
 /// run_owned() gives each worker a range of its own to take jobs from first, then lets it take
 /// the jobs left in the others' ranges, so a caller can send related jobs to the same worker
 /// (its caches) without losing the dynamic balance.
+///
+/// A job (or prologue) that throws, on any worker, stops the batch: the jobs not yet started are
+/// skipped, and run() rethrows the first exception on the caller once every worker has stopped
+/// (an exception leaving a worker thread would end the process, e.g. std::bad_alloc at 10^6
+/// probes, and one leaving the caller early would leave the workers running its jobs). The pool
+/// stays usable.
 ///
 /// The simplifier calls run() once per removal with a dozen jobs of ~10 us each, so waking
 /// workers through a condition variable (tens of microseconds on a VM) would eat the gain:
@@ -77,7 +84,6 @@ public:
         }
         prologue_ = prologue;
         start(job);
-        prologue_ = nullptr;
     }
 
 private:
@@ -97,17 +103,31 @@ private:
         for (unsigned spins = 0; busy_.load(std::memory_order_acquire) != 0; ++spins)
             if (spins > kSpin) std::this_thread::yield();
         job_ = nullptr;
+        prologue_ = nullptr;
+        if (error_) {
+            const std::exception_ptr e = error_;
+            error_ = nullptr;
+            std::rethrow_exception(e);
+        }
     }
 
     void work(unsigned worker) {
-        if (prologue_) (*prologue_)(worker);
-        for (unsigned k = 0; k < threads_; ++k) {  // its own range first, then the others'
-            Range& r = ranges_[(worker + k) % threads_];
-            while (r.next.load(std::memory_order_relaxed) < r.end) {
-                const std::size_t i = r.next.fetch_add(1, std::memory_order_relaxed);
-                if (i >= r.end) break;
-                (*job_)(i, worker);
+        try {
+            if (prologue_) (*prologue_)(worker);
+            for (unsigned k = 0; k < threads_; ++k) {  // its own range first, then the others'
+                Range& r = ranges_[(worker + k) % threads_];
+                while (r.next.load(std::memory_order_relaxed) < r.end) {
+                    const std::size_t i = r.next.fetch_add(1, std::memory_order_relaxed);
+                    if (i >= r.end) break;
+                    (*job_)(i, worker);
+                }
             }
+        } catch (...) {
+            {
+                std::lock_guard<std::mutex> lock(error_mutex_);
+                if (!error_) error_ = std::current_exception();
+            }
+            for (Range& r : ranges_) r.next.store(r.end, std::memory_order_relaxed);  // skip the rest
         }
     }
     void loop(unsigned worker) {
@@ -145,6 +165,8 @@ private:
     std::vector<Range> ranges_;
     const std::function<void(std::size_t, unsigned)>* job_ = nullptr;
     const std::function<void(unsigned)>* prologue_ = nullptr;
+    std::mutex error_mutex_;
+    std::exception_ptr error_;  // the batch's first exception (read by the caller after busy_ is 0)
     std::atomic<std::size_t> generation_{0};
     std::atomic<unsigned> busy_{0};
     std::atomic<bool> stop_{false};
