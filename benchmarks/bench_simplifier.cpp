@@ -102,9 +102,10 @@ void Simplify_Office(benchmark::State& state) {
     // may differ from the exhaustive one, which eager mode, 0, reproduces).
     if (state.range(3)) ss.mode = QueueMode::lazy;
     std::size_t kept = 0, trials = 0;
-    double error = 0;
+    double error = 0, loop_s = 0, loop_total_s = 0;
     for (auto _ : state) {
-        const auto r = run<SH3, DelaunayConnectivity>(c, ms, ss);
+        const auto r = run<SH3, DelaunayConnectivity>(c, ms, ss, &loop_s);
+        loop_total_s += loop_s;
         kept = c.probes.size() - r.order.size();
         error = r.error_after.empty() ? 0 : r.error_after.back();
         trials = r.cost_evaluations;
@@ -113,6 +114,10 @@ void Simplify_Office(benchmark::State& state) {
     state.counters["error_pct"] = error;
     state.counters["trials"] = double(trials);
     state.counters["prototype_s"] = 40.39;
+    // Simplifier::run alone (initial costs and removals, with the thread start), the stage the
+    // prototype's 40.39 s times; the benchmark's own time adds the Setup stage's
+    // tetrahedralization, EP location and reference (about 1 ms here).
+    state.counters["simplify_ms"] = 1e3 * loop_total_s / double(state.iterations());
 }
 
 void Simplify_QueueVsExhaustive(benchmark::State& state) {
