@@ -2,10 +2,12 @@
 // with a clear message, a non-zero exit and no output file.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <sys/stat.h>
+#include <thread>
 #include <unistd.h>
 
 #include "probeplace/io/probe_set.hpp"
@@ -96,6 +98,36 @@ TEST(Cli, QueueAndExhaustiveAgree) {
     ASSERT_EQ(run("simplify " + small + " -o " + path("q.json") + " --report " + path("q_report.json") + " --target-fraction 0.5 --tolerance -1").code, 0);
     ASSERT_EQ(run("simplify " + small + " -o " + path("x.json") + " --report " + path("x_report.json") + " --target-fraction 0.5 --tolerance -1 --strategy exhaustive").code, 0);
     EXPECT_EQ(load(path("q_report.json"))["removal_order"], load(path("x_report.json"))["removal_order"]);
+}
+
+TEST(Cli, ThreadsDefaultToEveryCoreWithTheOneThreadResult) {
+    // Like `run`, `simplify` uses every core unless told otherwise (0 or no --threads), and the
+    // result does not depend on the count: the same order, errors and output bytes.
+    const std::string in = path("th.json");
+    ASSERT_EQ(run("synth -o " + in + " --grid 5,3,5 --points 300").code, 0);
+    const unsigned cores = std::max(1u, std::thread::hardware_concurrency());
+    const std::string runs[3][2] = {{"", "all"}, {" --threads 0", "zero"}, {" --threads 1", "one"}};
+    for (const auto& r : runs) {
+        const Result res = run("simplify " + in + " -o " + path("th_" + r[1] + ".json") + " --report " +
+                               path("th_" + r[1] + "_report.json") + " --tolerance 1" + r[0]);
+        ASSERT_EQ(res.code, 0) << res.err;
+    }
+    const json all = load(path("th_all_report.json")), zero = load(path("th_zero_report.json")),
+               one = load(path("th_one_report.json"));
+    EXPECT_EQ(all["settings"]["threads"], cores);
+    EXPECT_EQ(zero["settings"]["threads"], cores);
+    EXPECT_EQ(one["settings"]["threads"], 1u);
+    EXPECT_GT(one["removal_order"].size(), 0u);
+    for (const json* r : {&all, &zero}) {
+        EXPECT_EQ((*r)["removal_order"], one["removal_order"]);
+        EXPECT_EQ((*r)["error_after_removal"], one["error_after_removal"]);
+    }
+    EXPECT_EQ(read_file(path("th_all.json")), read_file(path("th_one.json")));
+    // Out of range: a clear message, no output.
+    const Result bad = run("simplify " + in + " -o " + path("th_bad.json") + " --threads 999");
+    EXPECT_NE(bad.code, 0);
+    EXPECT_NE(bad.err.find("--threads"), std::string::npos) << bad.err;
+    EXPECT_FALSE(exists(path("th_bad.json")));
 }
 
 TEST(Cli, VdbInputAndOutputMatchTheJsonPath) {

@@ -6,11 +6,13 @@
 #include <probeplace/knn.hpp>
 #include <probeplace/vdb.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <string>
+#include <thread>
 #include <type_traits>
 #include <vector>
 #include <unistd.h>
@@ -26,12 +28,17 @@ struct Options {
     std::size_t target_count = 0;
     double target_fraction = 0.0, tolerance = 3.0;
     std::string connectivity = "delaunay", strategy = "queue", mode = "eager";
-    unsigned threads = 1;
+    unsigned threads = 0;  // simplify: 0 = all cores (the result is the same for any count)
     // synth
     std::string grid = "8,4,8", encoding = "sh3";
     std::size_t point_count = 512;
     std::uint64_t seed = 1;
 };
+
+/// A --threads value: 0 means every core (results are the same for any count).
+inline unsigned thread_count(unsigned requested) {
+    return std::max(1u, requested ? requested : std::thread::hardware_concurrency());
+}
 
 inline bool is_vdb(const std::string& path) {
     return path.size() >= 4 && path.compare(path.size() - 4, 4, ".vdb") == 0;

@@ -112,7 +112,7 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
     ss.target_fraction = o.target_fraction;
     ss.tolerance_percent = o.tolerance;
     ss.mode = o.mode == "lazy" ? pp::QueueMode::lazy : pp::QueueMode::eager;
-    ss.threads = o.threads;
+    ss.threads = thread_count(o.threads);
     Progress progress(true);
     ss.progress = [&](std::size_t r, std::size_t l, double e) { return progress(r, l, e); };
     const double setup_seconds = seconds_since(t_setup);
@@ -178,7 +178,7 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
                           {"epsilon", metric.epsilon()}, {"epsilon_fraction", ms.epsilon_fraction},
                           {"target_count", o.target_count}, {"target_fraction", o.target_fraction},
                           {"tolerance_percent", o.tolerance}, {"connectivity", o.connectivity},
-                          {"strategy", o.strategy}, {"mode", o.mode}, {"threads", o.threads},
+                          {"strategy", o.strategy}, {"mode", o.mode}, {"threads", ss.threads},
                           {"reference", in.reference.empty() ? "dense" : "given"},
                           {"validation", o.validation}};
     report["initial_error_percent"] = record.initial_error;
@@ -348,8 +348,8 @@ int main(int argc, char** argv) {
     app.require_subcommand(1);
     Options o;
     auto* simplify_cmd = app.add_subcommand("simplify", "remove probes while the EP error stays within tolerance");
-    simplify_cmd->add_option("input", o.input, "dense probe set (probeplace/probes@1 JSON)")->required();
-    simplify_cmd->add_option("-o,--output", o.output, "simplified probe set")->required();
+    simplify_cmd->add_option("input", o.input, "dense probe set (probeplace/probes@1: .json, or .vdb)")->required();
+    simplify_cmd->add_option("-o,--output", o.output, "simplified probe set (.json or .vdb)")->required();
     simplify_cmd->add_option("--report", o.report, "report file (probeplace/report@1)");
     add_metric_options(simplify_cmd, o);
     auto* count = simplify_cmd->add_option("--target-count", o.target_count, "stop when this many probes remain");
@@ -357,7 +357,7 @@ int main(int argc, char** argv) {
     simplify_cmd->add_option("--tolerance", o.tolerance, "maximum error in percent (negative: none)")->capture_default_str();
     simplify_cmd->add_option("--strategy", o.strategy, "queue or exhaustive")->capture_default_str();
     simplify_cmd->add_option("--mode", o.mode, "eager or lazy")->capture_default_str();
-    simplify_cmd->add_option("--threads", o.threads, "worker threads")->capture_default_str()->check(CLI::Range(1u, 256u));
+    simplify_cmd->add_option("--threads", o.threads, "worker threads (0: all cores)")->capture_default_str()->check(CLI::Range(0u, 256u));
     simplify_cmd->add_option("--validation", o.validation, "validation EPs (probeplace/points@1 or a probe set's EPs)");
 
     auto* evaluate_cmd = app.add_subcommand("evaluate", "interpolate a probe set at points");

@@ -195,7 +195,7 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
     ss.target_count = o.target_count;
     ss.target_fraction = o.target_fraction;
     ss.tolerance_percent = o.tolerance;
-    ss.threads = std::max(1u, o.threads ? o.threads : std::thread::hardware_concurrency());
+    ss.threads = thread_count(o.threads);
     ss.progress = [&](std::size_t removed, std::size_t, double) { return stages.progress(removed, n); };
     pp::RemovalRecord record;
     {
