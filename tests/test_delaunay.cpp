@@ -2,6 +2,7 @@
 // validity checker, fresh rebuilds and brute force.
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <memory>
 #include <random>
 
@@ -498,6 +499,91 @@ TEST(Delaunay, PartialRemovalCompletesToTheFullRemoval) {
         EXPECT_EQ(large, at_least == 1 ? 1u : 0u) << in.name;
         EXPECT_EQ(check(dt).error, "") << in.name;
         EXPECT_EQ(test::canonical(dt.tetrahedra()), fresh_build(dt)) << in.name;
+    }
+}
+
+/// A connectivity trial's per-EP results, by EP: (EP, probes, weight bits, clamped, face).
+std::vector<std::vector<std::uint32_t>> records(const DelaunayConnectivity::Trial& t) {
+    std::vector<std::vector<std::uint32_t>> r;
+    for (std::size_t i = 0; i < t.affected_count(); ++i) {
+        std::vector<std::uint32_t> x{t.point(i)};
+        for (int j = 0; j < 4; ++j) {
+            std::uint32_t bits;
+            std::memcpy(&bits, &t.weights(i)[j], sizeof bits);
+            x.push_back(t.probes(i)[j]);
+            x.push_back(bits);
+        }
+        x.push_back(t.clamped[i]);
+        x.insert(x.end(), t.new_faces[i].begin(), t.new_faces[i].end());
+        r.push_back(x);
+    }
+    std::sort(r.begin(), r.end());
+    return r;
+}
+std::vector<std::uint32_t> sorted(std::vector<std::uint32_t> v) {
+    std::sort(v.begin(), v.end());
+    return v;
+}
+
+// Trials that take EP locations from a location cache report exactly what trials without one
+// do (the same EPs with the same probes and weights, bit for bit, and the same clamping), and committing
+// them, with or without complete() first, leaves the same interpolation: checked against a
+// twin connectivity without a cache, with every live probe's trial after each removal (as the
+// simplifier refreshes them). A third of the locations come from the cache here (57% in the simplifier on the office grid).
+TEST(DelaunayConnectivity, CachedLocationsEqualWalkedOnes) {
+    std::vector<glm::dvec3> jittered = grid(7, 4, 6, 0.2);
+    std::mt19937 rng(23);
+    std::uniform_real_distribution<double> u(-0.25, 1.45);
+    for (std::size_t i = 0; i < jittered.size(); i += 2) jittered[i] += glm::dvec3(u(rng), u(rng), u(rng)) * 0.05;
+    std::vector<glm::dvec3> points(500);
+    for (auto& q : points) q = glm::dvec3(u(rng), u(rng) * 0.6, u(rng)) * 0.9;  // some outside the hull
+    for (const auto& probes : {grid(7, 4, 6, 0.2), jittered}) {
+        DelaunayConnectivity cached, plain;
+        for (DelaunayConnectivity* c : {&cached, &plain}) {
+            c->build(probes.data(), probes.size());
+            c->attach_points(points.data(), points.size());
+        }
+        DelaunayConnectivity::LocationCache cache;
+        cached.prepare(cache);
+        DelaunayConnectivity::Workspace ws_cached, ws_plain;
+        DelaunayConnectivity::use_cache(ws_cached, &cache);
+        std::vector<DelaunayConnectivity::Trial> trials(probes.size());
+        DelaunayConnectivity::Trial reference;
+        std::size_t located = 0, from_cache = 0, removed = 0;
+        for (int step = 0; step < 80; ++step) {
+            std::vector<std::uint32_t> candidates;
+            for (std::uint32_t v = 0; v < probes.size(); ++v) {
+                DelaunayConnectivity::Trial& t = trials[v];
+                const bool ok = cached.trial_removal(v, ws_cached, t);
+                ASSERT_EQ(ok, plain.trial_removal(v, ws_plain, reference)) << "probe " << v;
+                if (!ok) continue;
+                candidates.push_back(v);
+                // Per EP (the order of the EPs and of the link follows the tetrahedra's numbering,
+                // which the order the hole was built in decides).
+                ASSERT_EQ(records(t), records(reference)) << "probe " << v << " step " << step;
+                ASSERT_EQ(sorted(t.refresh()), sorted(reference.refresh())) << "probe " << v;
+                located += t.affected_count();
+                from_cache += t.cached;
+            }
+            if (candidates.empty()) break;
+            const std::uint32_t v = candidates[rng() % candidates.size()];
+            if (step % 2 == 0) cached.complete(trials[v], ws_cached);
+            cached.commit(trials[v]);
+            ASSERT_TRUE(plain.trial_removal(v, ws_plain, reference));
+            plain.commit(reference);
+            ++removed;
+            for (std::size_t e = 0; e < points.size(); ++e) {
+                ASSERT_EQ(0, std::memcmp(cached.influence_probes(e), plain.influence_probes(e), 4 * sizeof(std::uint32_t)))
+                    << "EP " << e << " after " << removed;
+                ASSERT_EQ(0, std::memcmp(cached.influence_weights(e), plain.influence_weights(e), 4 * sizeof(float)))
+                    << "EP " << e << " after " << removed;
+                ASSERT_EQ(cached.is_clamped(e), plain.is_clamped(e)) << "EP " << e;
+            }
+            ASSERT_EQ(test::canonical(cached.triangulation().tetrahedra()),
+                      test::canonical(plain.triangulation().tetrahedra())) << "after " << removed;
+        }
+        EXPECT_EQ(removed, 80u);
+        EXPECT_GT(from_cache, located / 4) << "of " << located << " locations";
     }
 }
 

@@ -560,6 +560,10 @@ public:
         /// trial). link() gives them ascending.
         std::vector<std::uint32_t> link;
         bool on_hull = false;             ///< whether the vertex is on the convex hull
+        /// Whether `hole` is set up for this removal (its face table holds the star's boundary
+        /// faces). Deferred from begin_removal to the first hole_behind() or complete_removal():
+        /// a trial whose EPs all have known new locations never needs it.
+        bool hole_open = false;
         /// Whether the hole is filled: tet_vertices and tet_neighbors below hold all of its
         /// tetrahedra (commit needs them). After begin_removal only those built on demand exist,
         /// in hole.mesh; complete_removal builds the rest.
@@ -773,8 +777,8 @@ public:
         return true;
     }
 
-    /// The first part of trial_removal: the star, the link and the hole's boundary, with none
-    /// of the new tetrahedra yet. hole_behind() and walk_hole() build those they reach, and
+    /// The first part of trial_removal: the star and the link, with none of the new
+    /// tetrahedra yet (the hole's boundary is set up when first needed). hole_behind() and walk_hole() build those they reach, and
     /// complete_removal() the rest. A trial that only has to locate a few points in the hole
     /// (the simplifier's) so skips the others: on the office grid about half of them.
     bool begin_removal(std::uint32_t v, Workspace& ws, Removal& out) const {
@@ -784,7 +788,7 @@ public:
         out.generation = generation_;
         out.vertex = v;
         gather_star_and_link(v, ws, out);
-        open_hole(ws, out);
+        out.hole_open = false;  // opened by the first hole_behind() or complete_removal()
         return true;
     }
 
@@ -793,6 +797,7 @@ public:
     /// the infinite vertex. `ws` must be the workspace of begin_removal, unused since.
     std::uint32_t hole_behind(Workspace& ws, Removal& out, std::uint32_t k) const {
         using detail::kFace;
+        if (!out.hole_open) open_hole(ws, out);
         if (out.hole.star_hole[k] == kNone) {
             const Tet& tt = mesh_.tets[out.star[k]];
             const int i = detail::TetMesh::index_of(tt, out.vertex);
@@ -817,7 +822,8 @@ public:
         if (out.complete) return;
         if (out.vertex == kNone || out.generation != generation_)
             throw Error("DelaunayTriangulation::complete_removal: stale or empty removal");
-        index_link(ws, out);
+        if (!out.hole_open) open_hole(ws, out);  // it indexes the link in ws
+        else index_link(ws, out);
         Removal::Hole& h = out.hole;
         detail::TetMesh& m = h.mesh;
         m.xyz = xyz_.data();  // it may come from a copy of this triangulation (the same coordinates)
@@ -1029,6 +1035,7 @@ private:
         // hole.boundary is not cleared: each new tetrahedron zeroes its four entries (growing it per
         // tetrahedron called std::vector's fill-insert once each: 2% of a trial).
         h.stack.clear();
+        out.hole_open = true;
     }
 
     /// ws.link_index for out's link (links of up to 64 vertices, which wrap() reads by bit set).
@@ -1356,7 +1363,11 @@ private:
         double w[3];
         const double d2 = detail::closest_on_triangle(c + 3 * std::size_t(ids[0]), c + 3 * std::size_t(ids[1]),
                                                       c + 3 * std::size_t(ids[2]), q, w);
-        if (!(d2 < best)) return;
+        // Ties (a nearest point on an edge or vertex that several hull triangles share) go to the
+        // lowest triangle by its ascending ids, so the result does not depend on the order the
+        // candidates come in (a removal's hole builds them in the order its EPs need them).
+        if (!(d2 <= best) || (d2 == best && !std::lexicographical_compare(ids, ids + 3, loc.face, loc.face + 3)))
+            return;
         best = d2;
         const std::uint32_t inner = tt.n[k] >> 2;
         loc.tet = inner;

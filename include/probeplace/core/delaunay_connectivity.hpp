@@ -22,11 +22,32 @@
 /// bool trial_removal(std::uint32_t probe, Workspace&, Trial&) const;  // thread-safe
 /// void complete(Trial&, Workspace&) const;  // optional: finishes what commit needs of a trial
 /// void commit(const Trial&);   // only valid for a trial made since the previous commit
+/// struct LocationCache;        // optional, with prepare() and use_cache() below
+/// void prepare(LocationCache&) const;
+/// static void use_cache(Workspace&, LocationCache*);
 /// ```
+///
+/// ## The location cache
+/// A probe's cost is recomputed after every removal next to it, and most of its EPs then have
+/// the same new location as in its previous trial (57% of them on the office grid): removing
+/// probe p from the tetrahedralization T changes only T's tetrahedra incident to p, and so, for
+/// every other probe w, it changes the tetrahedralization without w (the one w's trial builds)
+/// only in its tetrahedra incident to p as well. So EP e's location in w's trial stays valid as
+/// long as e has not moved (no commit has relocated it) and none of the four probes of that
+/// location has been removed. A LocationCache keeps that location per EP and influence slot
+/// (the slot of w in e's current tetrahedron), with e's location version at the time; a trial
+/// with the cache (Workspace::locations) takes each still-valid location from it instead of
+/// walking the hole, and builds hole tetrahedra only for the other EPs (and none at all when
+/// every location is known). The result is the trial's without the cache: the same probes and
+/// weights, bit for bit (a point on a face shared by two hole tetrahedra, where a walk's choice
+/// depends on its path, keeps the choice made when the entry was computed).
+/// Concurrent trials may share one cache: a trial of w reads and writes only the entries of w's
+/// slots, and no two concurrent trials are of the same probe.
 #pragma once
 
 #include <algorithm>
 #include <array>
+#include <cstring>
 #include <cstdint>
 #include <utility>
 #include <vector>
@@ -45,8 +66,24 @@ public:
     /// the simplifier gives each extra worker thread one of its own.
     static constexpr bool kReplicable = true;
 
+    /// A location of an EP in the trial of the probe at one of its influence slots (see the
+    /// file comment), valid while the EP's location version is `version` and all four probes
+    /// are live.
+    struct CachedLocation {
+        std::uint32_t version = 0;  // 0: empty (location versions start at 1)
+        std::uint32_t probes[4];
+        float weights[4];
+    };
+    /// Four entries per EP, one per influence slot (prepare() sizes it for this connectivity).
+    struct LocationCache {
+        std::vector<CachedLocation> entries;
+    };
+
     struct Workspace {
         DelaunayTriangulation::Workspace triangulation;
+        /// The location cache trials use, or null (see the file comment). Not owned; may be
+        /// shared by the workspaces of concurrent trials.
+        LocationCache* locations = nullptr;
         std::vector<std::uint32_t> hull_candidates;
         std::vector<std::pair<std::uint32_t, std::uint32_t>> members;  // a trial's (EP, star tetrahedron)
     };
@@ -60,6 +97,7 @@ public:
         std::vector<float> new_weights;         ///< 4 per affected EP
         std::vector<std::array<std::uint32_t, 3>> new_faces;  ///< clamped EPs: hull face
         std::vector<std::uint8_t> clamped;
+        std::size_t cached = 0;  ///< affected EPs whose location came from the location cache
 
         std::size_t affected_count() const { return points.size(); }
         std::uint32_t point(std::size_t i) const { return points[i]; }
@@ -116,6 +154,12 @@ public:
     bool is_clamped(std::size_t e) const { return node_[e].clamped != 0; }
     const DelaunayTriangulation& triangulation() const { return triangulation_; }
 
+    /// Empties `cache` and sizes it for this connectivity's EPs.
+    void prepare(LocationCache& cache) const { cache.entries.assign(4 * points_, CachedLocation{}); }
+    /// Makes trials with workspace ws use `cache` (null: none), prepared for this connectivity
+    /// or a copy of it.
+    static void use_cache(Workspace& ws, LocationCache* cache) { ws.locations = cache; }
+
     /// The EPs currently inside tetrahedron t.
     template <class F>
     void for_each_point_in(std::uint32_t t, F&& f) const {
@@ -143,10 +187,14 @@ public:
         // misses, and issued together they overlap.
         std::vector<std::pair<std::uint32_t, std::uint32_t>>& members = ws.members;
         members.clear();
+        CachedLocation* const cache =
+            ws.locations && ws.locations->entries.size() == 4 * points_ ? ws.locations->entries.data() : nullptr;
+        trial.cached = 0;
         for (const std::uint32_t t : star) PROBEPLACE_PREFETCH(&head_[t]);
         for (std::uint32_t k = 0; k < star.size(); ++k)
             for (std::uint32_t e = head_[star[k]]; e != kNone; e = node_[e].next) {
                 PROBEPLACE_PREFETCH(xyz_.data() + 3 * std::size_t(e));
+                if (cache) PROBEPLACE_PREFETCH(cache + 4 * std::size_t(e));
                 members.emplace_back(e, k);
             }
         const std::size_t affected = members.size();
@@ -169,6 +217,24 @@ public:
             const double* q = xyz_.data() + 3 * std::size_t(e);
             Location loc;
             std::array<std::uint32_t, 3> face{kNone, kNone, kNone};
+            CachedLocation* entry = nullptr;
+            if (cache && !node_[e].clamped) {
+                int slot = 0;  // the probe's slot in the EP's tetrahedron (it is one of its vertices)
+                while (slot < 3 && probes_[4 * std::size_t(e) + slot] != probe) ++slot;
+                entry = cache + 4 * std::size_t(e) + slot;
+                if (entry->version == node_[e].version && triangulation_.is_live(entry->probes[0]) &&
+                    triangulation_.is_live(entry->probes[1]) && triangulation_.is_live(entry->probes[2]) &&
+                    triangulation_.is_live(entry->probes[3])) {
+                    trial.points[i] = e;
+                    trial.local_tet[i] = kNone;  // resolved by complete() or commit()
+                    trial.clamped[i] = 0;
+                    trial.new_faces[i] = face;
+                    std::memcpy(&trial.new_probes[4 * i], entry->probes, sizeof entry->probes);
+                    std::memcpy(&trial.new_weights[4 * i], entry->weights, sizeof entry->weights);
+                    ++trial.cached;
+                    continue;
+                }
+            }
             if (!node_[e].clamped) {
                 // The walk starts in the hole tetrahedron behind the star tetrahedron's outer
                 // face (the EP was between that face and the removed probe).
@@ -219,6 +285,11 @@ public:
                 trial.new_probes[4 * i + j] = loc.vertices[j];
                 trial.new_weights[4 * i + j] = static_cast<float>(loc.weights[j]);
             }
+            if (entry) {
+                entry->version = node_[e].version;
+                std::memcpy(entry->probes, &trial.new_probes[4 * i], sizeof entry->probes);
+                std::memcpy(entry->weights, &trial.new_weights[4 * i], sizeof entry->weights);
+            }
         }
         return true;
     }
@@ -227,7 +298,10 @@ public:
     /// does it on a copy otherwise). The simplifier calls it once for the winner, before its
     /// commit is repeated on every replica.
     void complete(Trial& trial, Workspace& ws) const {
-        if (trial.probe != kNone) triangulation_.complete_removal(ws.triangulation, trial.removal);
+        if (trial.probe == kNone) return;
+        triangulation_.complete_removal(ws.triangulation, trial.removal);
+        for (std::size_t i = 0; i < trial.points.size(); ++i)
+            if (trial.local_tet[i] == kNone) trial.local_tet[i] = hole_tetrahedron(trial.removal, &trial.new_probes[4 * i]);
     }
 
     /// Applies a trial made since the previous commit.
@@ -244,10 +318,13 @@ public:
             head_.resize(triangulation_.mesh().tets.size(), kNone);
         for (std::size_t i = 0; i < trial.points.size(); ++i) {
             const std::uint32_t e = trial.points[i];
-            const std::uint32_t t = new_tets_[trial.local_tet[i]];
+            const std::uint32_t local = trial.local_tet[i] != kNone ? trial.local_tet[i]
+                                                                    : hole_tetrahedron(*removal, &trial.new_probes[4 * i]);
+            const std::uint32_t t = new_tets_[local];
             node_[e].next = head_[t];
             head_[t] = e;
             node_[e].clamped = trial.clamped[i];
+            node_[e].version = node_[e].version == kMaxVersion ? 1u : node_[e].version + 1;  // moved
             face_[e] = trial.new_faces[i];
             for (int j = 0; j < 4; ++j) {
                 probes_[4 * e + j] = trial.new_probes[4 * i + j];
@@ -257,6 +334,18 @@ public:
     }
 
 private:
+    /// The index among a complete removal's new tetrahedra of the one with vertices `ids`
+    /// (ascending): where a cached location lies.
+    static std::uint32_t hole_tetrahedron(const DelaunayTriangulation::Removal& removal, const std::uint32_t* ids) {
+        for (std::uint32_t k = 0; k < removal.tet_vertices.size(); ++k) {
+            std::uint32_t v[4] = {removal.tet_vertices[k][0], removal.tet_vertices[k][1],
+                                  removal.tet_vertices[k][2], removal.tet_vertices[k][3]};
+            detail::sort_ids<4>(v);
+            if (std::equal(v, v + 4, ids)) return k;
+        }
+        throw Error("DelaunayConnectivity: a cached location's tetrahedron is missing from the hole");
+    }
+
     void store(std::uint32_t e, const Location& loc, std::uint32_t t) {
         node_[e].next = head_[t];
         head_[t] = e;
@@ -283,13 +372,17 @@ private:
     std::size_t points_ = 0;
     std::vector<double> xyz_;
     std::vector<std::uint32_t> head_;
-    /// Per EP: the next EP in the same tetrahedron's list, and whether it is clamped onto the
-    /// hull. Together because trials read both for every EP of a star, right after a commit
-    /// rewrote them (one cache line to fetch from the committing core instead of two).
+    /// Per EP: the next EP in the same tetrahedron's list, whether it is clamped onto the
+    /// hull, and its location version (counts its moves, from 1; see LocationCache). Together
+    /// because trials read them for every EP of a star, right after a commit rewrote them (one
+    /// cache line to fetch from the committing core instead of two).
     struct Node {
         std::uint32_t next = kNone;
-        std::uint32_t clamped = 0;
+        std::uint32_t clamped : 1;
+        std::uint32_t version : 31;
+        Node() : clamped(0), version(1) {}
     };
+    static constexpr std::uint32_t kMaxVersion = 0x7FFFFFFFu;
     std::vector<Node> node_;
     std::vector<std::array<std::uint32_t, 3>> face_;
     std::vector<std::uint32_t> probes_;

@@ -152,6 +152,14 @@ struct has_complete<C, std::void_t<decltype(std::declval<const C&>().complete(
                            std::declval<typename C::Trial&>(), std::declval<typename C::Workspace&>()))>>
     : std::true_type {};
 
+/// C::LocationCache where C has one (a cache of EP locations that trials share; see
+/// delaunay_connectivity.hpp), else an empty type.
+struct NoLocationCache {};
+template <class C, class = void>
+struct location_cache { using type = NoLocationCache; };
+template <class C>
+struct location_cache<C, std::void_t<typename C::LocationCache>> { using type = typename C::LocationCache; };
+
 inline std::size_t target_of(const SimplifySettings& s, std::size_t n) {
     std::size_t target = 0;
     if (s.target_count > 0) target = s.target_count;
@@ -243,6 +251,13 @@ public:
         // made the main thread's trials a third slower on two cores.
         workers_.clear();
         for (unsigned w = 0; w < pool.size(); ++w) workers_.push_back(std::make_unique<Worker>());
+        // One location cache for all workers, so that what a trial finds in it depends on the
+        // trials before it alone, not on which worker ran them: the same result for any thread
+        // count (its entries for different probes are written by different trials).
+        if constexpr (!std::is_same_v<Locations, detail::NoLocationCache>) {
+            c_.prepare(locations_);
+            for (const auto& w : workers_) C::use_cache(w->workspace, &locations_);
+        }
         // Replicas pay off while a set's data stays in the cores' caches (office case, two
         // threads: -4%); at 10^5 probes trials miss to memory either way (18.8-19.8 s with or
         // without) and a copy would cost 49 MB, so large sets share the caller's.
@@ -558,6 +573,8 @@ private:
         std::uint64_t replica_epoch = 0;
     };
     std::vector<std::unique_ptr<Worker>> workers_;
+    using Locations = typename detail::location_cache<C>::type;
+    Locations locations_;
     static constexpr std::size_t kReplicateUpTo = std::size_t(1) << 16;  // probes
     Slot main_slot_;  // serial trials (lazy mode, fallbacks)
     typename C::Trial committed_;  // the latest commit, for the replicas to repeat
