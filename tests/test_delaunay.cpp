@@ -502,6 +502,19 @@ TEST(Delaunay, PartialRemovalCompletesToTheFullRemoval) {
     }
 }
 
+/// A 7x4x6 grid of probes, the same grid with every other probe jittered, and `count` EPs, some
+/// outside the hull: the connectivity tests' input.
+struct ConnectivityCase {
+    std::vector<glm::dvec3> grid, jittered, points;
+};
+ConnectivityCase connectivity_case(std::mt19937& rng, std::size_t count) {
+    ConnectivityCase c{grid(7, 4, 6, 0.2), grid(7, 4, 6, 0.2), std::vector<glm::dvec3>(count)};
+    std::uniform_real_distribution<double> u(-0.25, 1.45);
+    for (std::size_t i = 0; i < c.jittered.size(); i += 2) c.jittered[i] += glm::dvec3(u(rng), u(rng), u(rng)) * 0.05;
+    for (auto& q : c.points) q = glm::dvec3(u(rng), u(rng) * 0.6, u(rng)) * 0.9;
+    return c;
+}
+
 /// A connectivity trial's per-EP results, by EP: (EP, probes, weight bits, clamped, face).
 std::vector<std::vector<std::uint32_t>> records(const DelaunayConnectivity::Trial& t) {
     std::vector<std::vector<std::uint32_t>> r;
@@ -529,15 +542,13 @@ std::vector<std::uint32_t> sorted(std::vector<std::uint32_t> v) {
 // do (the same EPs with the same probes and weights, bit for bit, and the same clamping), and committing
 // them, with or without complete() first, leaves the same interpolation: checked against a
 // twin connectivity without a cache, with every live probe's trial after each removal (as the
-// simplifier refreshes them). A third of the locations come from the cache here (57% in the simplifier on the office grid).
+// simplifier refreshes them). A third of the locations come from the cache here (57% in the
+// simplifier on the office grid).
 TEST(DelaunayConnectivity, CachedLocationsEqualWalkedOnes) {
-    std::vector<glm::dvec3> jittered = grid(7, 4, 6, 0.2);
     std::mt19937 rng(23);
-    std::uniform_real_distribution<double> u(-0.25, 1.45);
-    for (std::size_t i = 0; i < jittered.size(); i += 2) jittered[i] += glm::dvec3(u(rng), u(rng), u(rng)) * 0.05;
-    std::vector<glm::dvec3> points(500);
-    for (auto& q : points) q = glm::dvec3(u(rng), u(rng) * 0.6, u(rng)) * 0.9;  // some outside the hull
-    for (const auto& probes : {grid(7, 4, 6, 0.2), jittered}) {
+    const ConnectivityCase in = connectivity_case(rng, 500);
+    const std::vector<glm::dvec3>& points = in.points;
+    for (const auto& probes : {in.grid, in.jittered}) {
         DelaunayConnectivity cached, plain;
         for (DelaunayConnectivity* c : {&cached, &plain}) {
             c->build(probes.data(), probes.size());
@@ -592,13 +603,10 @@ TEST(DelaunayConnectivity, CachedLocationsEqualWalkedOnes) {
 // does: same probes, same weights. EPs outside the hull (clamped) included.
 TEST(DelaunayConnectivity, TrialsAndCommitsInterpolateLikeAFreshBuild) {
     struct Input { const char* name; std::vector<glm::dvec3> probes; };
-    std::vector<glm::dvec3> jittered = grid(7, 4, 6, 0.2);
     std::mt19937 rng(17);
-    std::uniform_real_distribution<double> u(-0.25, 1.45);
-    for (std::size_t i = 0; i < jittered.size(); i += 2) jittered[i] += glm::dvec3(u(rng), u(rng), u(rng)) * 0.05;
-    std::vector<glm::dvec3> points(600);
-    for (auto& q : points) q = glm::dvec3(u(rng), u(rng) * 0.6, u(rng)) * 0.9;  // some outside the hull
-    for (const Input& in : {Input{"grid", grid(7, 4, 6, 0.2)}, Input{"jittered", jittered}}) {
+    const ConnectivityCase c = connectivity_case(rng, 600);
+    const std::vector<glm::dvec3>& points = c.points;
+    for (const Input& in : {Input{"grid", c.grid}, Input{"jittered", c.jittered}}) {
         DelaunayConnectivity c;
         c.build(in.probes.data(), in.probes.size());
         c.attach_points(points.data(), points.size());
