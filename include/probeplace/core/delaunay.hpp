@@ -778,9 +778,10 @@ public:
     }
 
     /// The first part of trial_removal: the star and the link, with none of the new
-    /// tetrahedra yet (the hole's boundary is set up when first needed). hole_behind() and walk_hole() build those they reach, and
-    /// complete_removal() the rest. A trial that only has to locate a few points in the hole
-    /// (the simplifier's) so skips the others: on the office grid about half of them.
+    /// tetrahedra yet (the hole's boundary is set up when first needed). hole_behind() and
+    /// walk_hole() build those they reach, and complete_removal() the rest. A trial that only
+    /// has to locate a few points in the hole (the simplifier's) so skips the others: on the
+    /// office grid about half of them.
     bool begin_removal(std::uint32_t v, Workspace& ws, Removal& out) const {
         out.vertex = kNone;
         out.complete = false;

@@ -38,9 +38,11 @@
 /// (the slot of w in e's current tetrahedron), with e's location version at the time; a trial
 /// with the cache (Workspace::locations) takes each still-valid location from it instead of
 /// walking the hole, and builds hole tetrahedra only for the other EPs (and none at all when
-/// every location is known). The result is the trial's without the cache: the same probes and
-/// weights, bit for bit (a point on a face shared by two hole tetrahedra, where a walk's choice
-/// depends on its path, keeps the choice made when the entry was computed).
+/// every location is known). The result is the trial's without the cache: for every EP the same
+/// probes and weights, bit for bit (a point on a face shared by two hole tetrahedra, where a
+/// walk's choice depends on its path, keeps the choice made when the entry was computed). The
+/// EPs' order can differ: it follows the tetrahedra's numbering, which the order a hole was
+/// built in decides.
 /// Concurrent trials may share one cache: a trial of w reads and writes only the entries of w's
 /// slots, and no two concurrent trials are of the same probe.
 #pragma once
