@@ -88,6 +88,7 @@ public:
         LocationCache* locations = nullptr;
         std::vector<std::uint32_t> hull_candidates;
         std::vector<std::pair<std::uint32_t, std::uint32_t>> members;  // a trial's (EP, star tetrahedron)
+        std::vector<std::array<std::uint32_t, 4>> sorted_hole;  // complete(): the hole's sorted tetrahedra
     };
 
     struct Trial {
@@ -302,8 +303,7 @@ public:
     void complete(Trial& trial, Workspace& ws) const {
         if (trial.probe == kNone) return;
         triangulation_.complete_removal(ws.triangulation, trial.removal);
-        for (std::size_t i = 0; i < trial.points.size(); ++i)
-            if (trial.local_tet[i] == kNone) trial.local_tet[i] = hole_tetrahedron(trial.removal, &trial.new_probes[4 * i]);
+        resolve_cached(trial, trial.removal, trial.local_tet, ws.sorted_hole);
     }
 
     /// Applies a trial made since the previous commit.
@@ -314,15 +314,19 @@ public:
             triangulation_.complete_removal(completing_ws_, completing_);
             removal = &completing_;
         }
+        const std::vector<std::uint32_t>* local_tet = &trial.local_tet;
+        if (trial.cached > 0 && std::find(trial.local_tet.begin(), trial.local_tet.end(), kNone) != trial.local_tet.end()) {
+            resolved_ = trial.local_tet;  // cached locations, not resolved by complete()
+            resolve_cached(trial, *removal, resolved_, sorted_hole_);
+            local_tet = &resolved_;
+        }
         for (const std::uint32_t t : removal->star) head_[t] = kNone;
         triangulation_.commit(*removal, &new_tets_);
         if (head_.size() < triangulation_.mesh().tets.size())
             head_.resize(triangulation_.mesh().tets.size(), kNone);
         for (std::size_t i = 0; i < trial.points.size(); ++i) {
             const std::uint32_t e = trial.points[i];
-            const std::uint32_t local = trial.local_tet[i] != kNone ? trial.local_tet[i]
-                                                                    : hole_tetrahedron(*removal, &trial.new_probes[4 * i]);
-            const std::uint32_t t = new_tets_[local];
+            const std::uint32_t t = new_tets_[(*local_tet)[i]];
             node_[e].next = head_[t];
             head_[t] = e;
             node_[e].clamped = trial.clamped[i];
@@ -336,16 +340,25 @@ public:
     }
 
 private:
-    /// The index among a complete removal's new tetrahedra of the one with vertices `ids`
-    /// (ascending): where a cached location lies.
-    static std::uint32_t hole_tetrahedron(const DelaunayTriangulation::Removal& removal, const std::uint32_t* ids) {
-        for (std::uint32_t k = 0; k < removal.tet_vertices.size(); ++k) {
-            std::uint32_t v[4] = {removal.tet_vertices[k][0], removal.tet_vertices[k][1],
-                                  removal.tet_vertices[k][2], removal.tet_vertices[k][3]};
-            detail::sort_ids<4>(v);
-            if (std::equal(v, v + 4, ids)) return k;
+    /// Fills local_tet's kNone entries (EPs whose location came from the cache) with the index,
+    /// among complete removal's new tetrahedra, of the one whose vertices are the EP's new
+    /// probes. Each tetrahedron's vertex set is sorted once.
+    /// `sorted` is scratch.
+    static void resolve_cached(const Trial& trial, const DelaunayTriangulation::Removal& removal,
+                               std::vector<std::uint32_t>& local_tet,
+                               std::vector<std::array<std::uint32_t, 4>>& sorted) {
+        if (trial.cached == 0) return;
+        sorted = removal.tet_vertices;
+        for (auto& v : sorted) detail::sort_ids<4>(v.data());
+        for (std::size_t i = 0; i < local_tet.size(); ++i) {
+            if (local_tet[i] != kNone) continue;
+            const std::uint32_t* ids = &trial.new_probes[4 * i];
+            std::uint32_t k = 0;
+            while (k < sorted.size() && !std::equal(ids, ids + 4, sorted[k].begin())) ++k;
+            if (k == sorted.size())
+                throw Error("DelaunayConnectivity: a cached location's tetrahedron is missing from the hole");
+            local_tet[i] = k;
         }
-        throw Error("DelaunayConnectivity: a cached location's tetrahedron is missing from the hole");
     }
 
     void store(std::uint32_t e, const Location& loc, std::uint32_t t) {
@@ -390,6 +403,9 @@ private:
     std::vector<std::uint32_t> probes_;
     std::vector<float> weights_;
     std::vector<std::uint32_t> new_tets_;
+    // commit()'s scratch for trials with unresolved cached locations (see resolve_cached).
+    std::vector<std::uint32_t> resolved_;
+    std::vector<std::array<std::uint32_t, 4>> sorted_hole_;
     // commit() of a trial nobody completed: a copy, completed here.
     DelaunayTriangulation::Removal completing_;
     DelaunayTriangulation::Workspace completing_ws_;
