@@ -12,12 +12,26 @@ option(PROBEPLACE_BUILD_EXAMPLES "Build the probeplace tool and examples" ${PROB
 option(PROBEPLACE_BUILD_BENCHMARKS "Build the probeplace benchmarks" ${PROBEPLACE_IS_TOP})
 option(PROBEPLACE_WERROR "Treat warnings as errors in probeplace's own targets" OFF)
 option(PROBEPLACE_SANITIZE "Build probeplace's own targets with ASan and UBSan" OFF)
+# The tool, tests and benchmarks are compiled for the building machine's CPU (AVX2 and FMA where
+# it has them: the office case's trials run 7-10% faster, the exact predicates' two_product is
+# one instruction instead of a libm call). OFF for binaries that must run on other x86-64
+# machines. The results are the same bits either way: every own target is compiled with
+# -ffp-contract=off, so no build fuses a multiply and an add that another build rounds twice
+# (with fusing, the 10^4-probe scale benchmark removed its probes in another order).
+option(PROBEPLACE_NATIVE "Compile probeplace's own targets with -march=native" ON)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
 include(GNUInstallDirs)
+include(CheckCXXCompilerFlag)
+check_cxx_compiler_flag(-ffp-contract=off PROBEPLACE_HAS_FP_CONTRACT_OFF)
+set(PROBEPLACE_USE_NATIVE OFF)
+if(PROBEPLACE_NATIVE AND NOT CMAKE_CROSSCOMPILING)
+  check_cxx_compiler_flag(-march=native PROBEPLACE_HAS_MARCH_NATIVE)
+  set(PROBEPLACE_USE_NATIVE ${PROBEPLACE_HAS_MARCH_NATIVE})
+endif()
 include(CMakePackageConfigHelpers)
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(ProbeplaceDependencies)
@@ -85,6 +99,12 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/probeplaceConfig.cmake
 # ---------------------------------------------------------------- our own targets
 function(probeplace_own_target target)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic)
+  if(PROBEPLACE_HAS_FP_CONTRACT_OFF)
+    target_compile_options(${target} PRIVATE -ffp-contract=off)
+  endif()
+  if(PROBEPLACE_USE_NATIVE)
+    target_compile_options(${target} PRIVATE -march=native)
+  endif()
   if(PROBEPLACE_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()
