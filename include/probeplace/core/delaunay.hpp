@@ -28,8 +28,8 @@
 /// are found by gift wrapping from the star's boundary faces (each a face of that
 /// tetrahedralization): the tetrahedron beyond a face has the apex whose perturbed circumsphere
 /// holds no other link vertex on that side, the spheres through a face being ordered. Only the
-/// hole's tetrahedra are built (an earlier version built the link's whole tetrahedralization and
-/// flood-filled the hole out of it: 1.4 times the instructions per trial on the office grid). The
+/// hole's tetrahedra are built (not the link's whole tetrahedralization, of which the hole is
+/// only a part). The
 /// result equals the Delaunay tetrahedralization of the remaining points under the same
 /// perturbation. A trial can also build them on demand (begin_removal, then walks that wrap
 /// each face they cross) and complete the rest only if it is committed: the tetrahedron beyond
@@ -556,8 +556,8 @@ public:
         std::uint64_t generation = 0;
         std::vector<std::uint32_t> star;  ///< tetrahedra incident to the vertex (to be deleted)
         /// Finite vertices adjacent to it, in the star's breadth-first order (a function of the
-        /// mesh, so deterministic; unsorted, as nothing needs them sorted: sorting was 1% of a
-        /// trial). link() gives them ascending.
+        /// mesh, so deterministic; unsorted, as nothing on the hot path needs them sorted).
+        /// link() gives them ascending.
         std::vector<std::uint32_t> link;
         bool on_hull = false;             ///< whether the vertex is on the convex hull
         /// Whether `hole` is set up for this removal (its face table holds the star's boundary
@@ -780,8 +780,7 @@ public:
     /// The first part of trial_removal: the star and the link, with none of the new
     /// tetrahedra yet (the hole's boundary is set up when first needed). hole_behind() and
     /// walk_hole() build those they reach, and complete_removal() the rest. A trial that only
-    /// has to locate a few points in the hole (the simplifier's) so skips the others: on the
-    /// office grid about half of them.
+    /// has to locate a few points in the hole (the simplifier's) so skips the others.
     bool begin_removal(std::uint32_t v, Workspace& ws, Removal& out) const {
         out.vertex = kNone;
         out.complete = false;
@@ -1034,7 +1033,7 @@ private:
         h.used = faces;
         h.star_hole.assign(faces, kNone);
         // hole.boundary is not cleared: each new tetrahedron zeroes its four entries (growing it per
-        // tetrahedron called std::vector's fill-insert once each: 2% of a trial).
+        // tetrahedron would call std::vector's fill-insert once each).
         h.stack.clear();
         out.hole_open = true;
     }
@@ -1207,8 +1206,7 @@ private:
     /// star() and link_of_star() with the workspace's stamped marks instead of searches (same
     /// star order: the same breadth-first traversal; the link in order of discovery).
     /// Without data-dependent branches: which of a tetrahedron's neighbours and vertices are new
-    /// is a coin toss the predictor lost (this loop made 14% of an office-case run's
-    /// mispredictions in cachegrind's branch simulation), so each candidate is written at the
+    /// is a coin toss the branch predictor loses, so each candidate is written at the
     /// end of its list and counted in only when new. vertex_mark has one slot more, at
     /// live_.size(), for the infinite vertex.
     void gather_star_and_link(std::uint32_t v, Workspace& ws, Removal& out) const {

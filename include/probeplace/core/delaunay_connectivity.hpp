@@ -2,34 +2,12 @@
 /// @brief The Delaunay connectivity policy: evaluation points (EPs) interpolated with barycentric
 /// weights in the Delaunay tetrahedralization of the live probes, with local trial removal.
 ///
-/// ## The Connectivity interface (duck-typed; used by Simplifier)
-/// ```
-/// static constexpr int kInfluences;          // probes per EP (4 here, K for k-nearest)
-/// static constexpr const char* kName;
-/// struct Workspace;                          // per-thread scratch for trial_removal
-/// struct Trial {                             // what removing one probe would do
-///   std::size_t affected_count() const;      // EPs whose interpolation may change
-///   std::uint32_t point(std::size_t i) const;
-///   const std::uint32_t* probes(std::size_t i) const;  // kInfluences new probe ids
-///   const float* weights(std::size_t i) const;         // kInfluences new weights
-///   const std::vector<std::uint32_t>& refresh() const; // probes whose removal cost changes
-/// };
-/// std::size_t probe_count() const; std::size_t point_count() const;
-/// bool removable(std::uint32_t probe) const;
-/// const std::uint32_t* influence_probes(std::size_t point) const;  // unused slots: kNone, 0
-/// const float* influence_weights(std::size_t point) const;
-/// int influence_count() const;  // optional: leading slots in use (< kInfluences; the rest unused)
-/// bool trial_removal(std::uint32_t probe, Workspace&, Trial&) const;  // thread-safe
-/// void complete(Trial&, Workspace&) const;  // optional: finishes what commit needs of a trial
-/// void commit(const Trial&);   // only valid for a trial made since the previous commit
-/// struct LocationCache;        // optional, with prepare() and use_cache() below
-/// void prepare(LocationCache&) const;
-/// static void use_cache(Workspace&, LocationCache*);
-/// ```
+/// Implements the Connectivity concept (probeplace/core/connectivity.hpp) with every optional
+/// accelerator: replicas, lazily completed trials, the location cache and exported tetrahedra.
 ///
 /// ## The location cache
 /// A probe's cost is recomputed after every removal next to it, and most of its EPs then have
-/// the same new location as in its previous trial (57% of them on the office grid): removing
+/// the same new location as in its previous trial (most of them on a grid): removing
 /// probe p from the tetrahedralization T changes only T's tetrahedra incident to p, and so, for
 /// every other probe w, it changes the tetrahedralization without w (the one w's trial builds)
 /// only in its tetrahedra incident to p as well. So EP e's location in w's trial stays valid as
@@ -54,6 +32,7 @@
 #include <utility>
 #include <vector>
 
+#include "probeplace/core/connectivity.hpp"
 #include "probeplace/core/delaunay.hpp"
 
 namespace probeplace {
@@ -91,6 +70,14 @@ public:
         std::vector<std::array<std::uint32_t, 4>> sorted_hole;  // complete(): the hole's sorted tetrahedra
     };
 
+    /// Where a trial stands. A trial builds only the hole tetrahedra its EPs' walks reach, and
+    /// takes from the location cache what is still valid there; commit() needs the whole hole.
+    enum class TrialState {
+        none,      ///< no trial, or the probe cannot be removed
+        open,      ///< the cost is known; the hole is partly built (commit completes a copy)
+        completed  ///< complete() has built the hole and resolved the cached locations
+    };
+
     struct Trial {
         std::uint32_t probe = kNone;
         DelaunayTriangulation::Removal removal;
@@ -107,6 +94,12 @@ public:
         const std::uint32_t* probes(std::size_t i) const { return new_probes.data() + 4 * i; }
         const float* weights(std::size_t i) const { return new_weights.data() + 4 * i; }
         const std::vector<std::uint32_t>& refresh() const { return removal.link; }
+        TrialState state() const {
+            if (probe == kNone) return TrialState::none;
+            return removal.complete && std::find(local_tet.begin(), local_tet.end(), kNone) == local_tet.end()
+                       ? TrialState::completed
+                       : TrialState::open;
+        }
     };
 
     /// Builds the tetrahedralization of the probes (see DelaunayTriangulation::build).
@@ -156,6 +149,11 @@ public:
     const float* influence_weights(std::size_t e) const { return weights_.data() + 4 * e; }
     bool is_clamped(std::size_t e) const { return node_[e].clamped != 0; }
     const DelaunayTriangulation& triangulation() const { return triangulation_; }
+    /// The live tetrahedra over the probes' ids, for engines (probes@1 "tetrahedra").
+    std::vector<std::array<std::uint32_t, 4>> tetrahedra() const { return triangulation_.tetrahedra(); }
+    /// The lattice step the probes were snapped to: a set built later over a subset of them
+    /// with DelaunayOptions::lattice = lattice() snaps them to the same points.
+    double lattice() const { return triangulation_.lattice(); }
 
     /// Empties `cache` and sizes it for this connectivity's EPs.
     void prepare(LocationCache& cache) const { cache.entries.assign(4 * points_, CachedLocation{}); }
@@ -172,7 +170,7 @@ public:
     /// Computes the removal of `probe` and the new weights of every EP in its star, without
     /// modifying anything. Returns false when the probe is dead or extreme.
     /// Of the tetrahedra that would fill the hole, only those the EPs' walks reach are built
-    /// (commit() and complete() build the rest): on the office grid about half of them.
+    /// (commit() and complete() build the rest).
     bool trial_removal(std::uint32_t probe, Workspace& ws, Trial& trial) const {
         trial.probe = kNone;
         DelaunayTriangulation::Workspace& tws = ws.triangulation;
@@ -201,7 +199,7 @@ public:
                 members.emplace_back(e, k);
             }
         const std::size_t affected = members.size();
-        // Sized once, then filled by index (push_back per field and EP was a tenth of a trial);
+        // Sized once, then filled by index (push_back per field and EP would test the capacity each time);
         // not cleared first, so a resize fills only what grows.
         trial.points.resize(affected);
         trial.local_tet.resize(affected);
@@ -410,5 +408,7 @@ private:
     DelaunayTriangulation::Removal completing_;
     DelaunayTriangulation::Workspace completing_ws_;
 };
+
+PROBEPLACE_CHECK_CONNECTIVITY(DelaunayConnectivity);
 
 }  // namespace probeplace

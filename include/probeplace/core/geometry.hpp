@@ -177,7 +177,7 @@ inline std::vector<std::pair<std::uint64_t, std::uint32_t>> hilbert_sorted(
 /// so EPs stored in this order share cache lines and pages: give the connectivity and the
 /// metric EPs (and reference rows) in this order when they come in no spatial order (the
 /// `probeplace simplify` tool does; the pipeline's scattered EPs already come in VDB leaf
-/// order). Random order costs about a fifth of the time at 10^5 probes (Simplify_Scale).
+/// order; docs/performance.md has what random order costs).
 template <class Vec3>
 std::vector<std::uint32_t> spatial_order(const Vec3* points, std::size_t n) {
     std::vector<double> xyz(3 * n);

@@ -22,6 +22,19 @@
 /// component differences, and only their sum normalises), chrominance is divided once by the
 /// weight sum, and directional samples come from a non-symmetric Fibonacci set, so L1 and L2
 /// changes that keep the DC term are seen.
+///
+/// ## The Metric concept (what Simplifier<E, C, M> and global_error call; checked by
+/// PROBEPLACE_CHECK_METRIC)
+/// ```
+/// std::size_t point_count() const;                      // EPs with a reference
+/// double point_error(std::size_t point, const typename E::Coefficients& c) const;
+///                                                       // >= 0, thread-safe; a pure function
+/// double to_percent(double error_sum) const;            // a sum of point_error -> percent
+/// bool reads_mean_only() const;    // optional: point_error reads only mean_count<E> coefficients
+/// void prefetch(std::size_t point) const;  // optional: a hint, no effect on results
+/// ```
+/// The global error must be a sum over EPs (point 4 above): the simplifier updates it locally.
+/// Metric<E> below is the paper's metric; docs/extending.md shows how to write another.
 #pragma once
 
 #include <algorithm>
@@ -30,6 +43,8 @@
 #include <cstdint>
 #include <cstring>
 #include <string>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include <glm/vec3.hpp>
@@ -241,5 +256,46 @@ private:
     double epsilon_ = 0;
     std::vector<float> reference_;  // per EP: Y[D], Co[D], Cg[D], 1/max(Y, eps)[D]
 };
+
+namespace detail {
+template <class M, class E, class = void>
+struct IsMetric : std::false_type {};
+template <class M, class E>
+struct IsMetric<M, E, std::void_t<decltype(std::size_t{std::declval<const M&>().point_count()}),
+                                  decltype(double{std::declval<const M&>().point_error(
+                                      std::size_t{}, std::declval<const typename E::Coefficients&>())}),
+                                  decltype(double{std::declval<const M&>().to_percent(0.0)})>> : std::true_type {};
+template <class M, class = void>
+struct has_reads_mean_only : std::false_type {};
+template <class M>
+struct has_reads_mean_only<M, std::void_t<decltype(bool{std::declval<const M&>().reads_mean_only()})>> : std::true_type {};
+template <class M, class = void>
+struct has_prefetch : std::false_type {};
+template <class M>
+struct has_prefetch<M, std::void_t<decltype(std::declval<const M&>().prefetch(std::size_t{}))>> : std::true_type {};
+
+/// m.reads_mean_only() where M has it, else false.
+template <class M>
+bool reads_mean_only(const M& m) {
+    if constexpr (has_reads_mean_only<M>::value) return m.reads_mean_only();
+    else return ((void)m, false);
+}
+/// m.prefetch(point) where M has it.
+template <class M>
+void prefetch_point(const M& m, std::size_t point) {
+    if constexpr (has_prefetch<M>::value) m.prefetch(point);
+    else (void)m, (void)point;
+}
+}  // namespace detail
+
+/// True when M satisfies the Metric concept (above) for encoding E.
+template <class M, class E>
+inline constexpr bool is_metric_v = detail::IsMetric<M, E>::value;
+
+#define PROBEPLACE_CHECK_METRIC(M, E)                                                          \
+    static_assert(::probeplace::is_metric_v<M, E>,                                            \
+                  "probeplace: " #M " does not satisfy the Metric concept for " #E              \
+                  " (point_count, point_error(point, coefficients), to_percent(sum)); see "     \
+                  "probeplace/core/metric.hpp")
 
 }  // namespace probeplace

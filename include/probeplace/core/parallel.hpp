@@ -33,8 +33,8 @@ namespace probeplace {
 /// The simplifier calls run() once per removal with a dozen jobs of ~10 us each, so waking
 /// workers through a condition variable (tens of microseconds on a VM) would eat the gain:
 /// idle workers first spin on the generation counter for kSpinTime and only then sleep, and
-/// the caller spins for the last jobs to finish. (A window of 2^15 polls, ~20 us, let a worker
-/// fall asleep 4-5 times per office-case run, behind a caller busy with a long trial.)
+/// the caller spins for the last jobs to finish. The spin window outlasts one long trial of the
+/// caller's, so that a worker does not fall asleep between two batches of one run.
 class ThreadPool {
 public:
     explicit ThreadPool(unsigned threads = 1) : threads_(std::max(1u, threads)), ranges_(threads_) {

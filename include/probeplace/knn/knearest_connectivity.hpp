@@ -6,7 +6,8 @@
 /// bit for bit those of KNearestConnectivity<k>. A tool that takes k from its user can compile
 /// one class for every k up to a bound instead of one class per k (each costs compile time).
 ///
-/// Implements the Connectivity interface documented in probeplace/core/delaunay_connectivity.hpp.
+/// Implements the Connectivity concept (probeplace/core/connectivity.hpp), with a run-time
+/// influence_count().
 /// Ties in distance are broken by the lower probe index. An EP exactly at a probe takes that
 /// probe alone. Each EP also keeps its (k+1)-th nearest probe, because that is the probe that
 /// replaces a removed neighbour: the removal cost of probe u changes when probe v goes exactly
@@ -26,6 +27,7 @@
 #include <nanoflann.hpp>
 #pragma GCC diagnostic pop
 
+#include "probeplace/core/connectivity.hpp"
 #include "probeplace/core/delaunay.hpp"  // kNone
 #include "probeplace/core/error.hpp"
 
@@ -140,7 +142,7 @@ public:
         const std::uint32_t stamp = ws.stamp;
         const std::vector<std::uint32_t>& users = users_[probe];
         // Sized for every user, filled by index and cut to the affected ones (push_back per
-        // field and slot was a tenth of a trial); a resize only fills what grows.
+        // field and slot would test the capacity each time); a resize only fills what grows.
         trial.points.resize(users.size());
         trial.new_probes.resize(K * users.size());
         trial.new_weights.resize(K * users.size());
@@ -278,5 +280,7 @@ private:
     std::vector<float> weights_;
     std::vector<std::vector<std::uint32_t>> users_;
 };
+
+PROBEPLACE_CHECK_CONNECTIVITY(KNearestConnectivity<4>);
 
 }  // namespace probeplace
