@@ -48,20 +48,20 @@ double error_of(const pp::MetricSettings& ms, const std::vector<E::Coefficients>
     return m.to_percent(sum);
 }
 
-pp::RemovalRecord simplify_to(const Setup& s, const std::vector<E::Coefficients>& probes, const pp::MetricSettings& ms,
-                              const std::vector<E::Coefficients>& reference) {
-    std::vector<std::uint32_t> all(s.dense.positions.size());
-    for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
-    C connectivity;
-    Builder<C>{&s.dense.positions, &s.dense.evaluation_points, 0.0}(all, connectivity);
-    pp::Metric<E> metric(ms);
-    metric.set_reference(reference.data(), reference.size());
-    pp::SimplifySettings ss;
-    ss.tolerance_percent = -1.0;  // the whole record down to 10%: any prefix is a smaller set
-    ss.target_fraction = 0.1;
-    ss.threads = 2;
-    pp::Simplifier<E, C> simplifier(connectivity, probes.data(), metric);
-    return simplifier.run(ss);
+/// The whole removal record down to 10% (any prefix is a smaller set) against the dense set's
+/// interpolation at the EPs, through the library's entry point.
+pp::RemovalRecord simplify_to(const Setup& s, const pp::MetricSettings& ms) {
+    pp::ProbeSet dense = s.dense;
+    dense.reference.clear();  // the reference is the dense set
+    pp::SimplifyRequest q;
+    q.source = s.scene.name;
+    q.metric = ms;
+    q.settings.tolerance_percent = -1.0;
+    q.settings.target_fraction = 0.1;
+    q.settings.threads = 2;
+    q.spatial_order = false;  // as probeplace run: the scatter is in VDB leaf order
+    q.keep_evaluation_points = false;
+    return pp::simplify_probe_set(dense, q).record;
 }
 
 std::size_t tolerance_count(const pp::RemovalRecord& r, std::size_t n, double tolerance) {
@@ -111,20 +111,19 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, j
     Setup s = prepare(o, stages, given);
     bake_setup<E>(o, s, stages);
     const std::size_t n = s.dense.positions.size();
-    const auto probes = rows<E>(s.dense.coefficients);
+    const auto probes = pp::coefficient_rows<E>(s.dense.coefficients);
     std::vector<std::uint32_t> all(n);
     for (std::uint32_t i = 0; i < n; ++i) all[i] = i;
-    const auto reference = interpolate<E, C>(s.dense.positions, all, probes, s.dense.evaluation_points, 0.0);
-    const auto dense_validation = interpolate<E, C>(s.dense.positions, all, probes, s.validation, 0.0);
-    const auto truth = rows<E>(s.validation_truth);
+    const auto reference = pp::interpolate_subset<E, C>(s.dense.positions, all, probes, s.dense.evaluation_points, 0.0, 0);
+    const auto dense_validation = pp::interpolate_subset<E, C>(s.dense.positions, all, probes, s.validation, 0.0, 0);
+    const auto truth = pp::coefficient_rows<E>(s.validation_truth);
     Options lum_o, chroma_o;
     chroma_o.criterion = "chrominance";
     const pp::MetricSettings lum = metric_settings(lum_o), chroma = metric_settings(chroma_o);
 
     stages.begin("simplify (luminance, chrominance)");
-    const pp::RemovalRecord lum_record = simplify_to(s, probes, lum, reference);
-    const auto chroma_reference = reference;
-    const pp::RemovalRecord chroma_record = simplify_to(s, probes, chroma, chroma_reference);
+    const pp::RemovalRecord lum_record = simplify_to(s, lum);
+    const pp::RemovalRecord chroma_record = simplify_to(s, chroma);
     stages.end();
     const std::size_t lum_count = tolerance_count(lum_record, n, 3.0), chroma_count = tolerance_count(chroma_record, n, 3.0);
 
@@ -156,8 +155,8 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, j
         const std::pair<const char*, std::vector<std::uint32_t>> sets[3] = {
             {"ours (luminance)", ours}, {"uniform grid", grid_subset(s, k)}, {"random", random_set}};
         for (const auto& [label, ids] : sets) {
-            const double train = error_of(lum, interpolate<E, C>(s.dense.positions, ids, probes, s.dense.evaluation_points, 0.0), reference);
-            const auto at_validation = interpolate<E, C>(s.dense.positions, ids, probes, s.validation, 0.0);
+            const double train = error_of(lum, pp::interpolate_subset<E, C>(s.dense.positions, ids, probes, s.dense.evaluation_points, 0.0, 0), reference);
+            const auto at_validation = pp::interpolate_subset<E, C>(s.dense.positions, ids, probes, s.validation, 0.0, 0);
             const double validation = error_of(lum, at_validation, dense_validation);
             const double ground = error_of(lum, at_validation, truth);
             std::printf("| %.0f%% | %s | %zu | %.2f%% | %.2f%% | %.2f%% |\n", 100 * fraction, label, ids.size(), train, validation, ground);
@@ -188,7 +187,7 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, j
         for (std::size_t i = 0; i < s.validation.size(); ++i)
             if (s.validation[i].x > 0.05f && s.validation[i].x < 1.55f && std::fabs(s.validation[i].z) < 1.5f) near_door.push_back(i);
         const auto kept = pp::apply_prefix(lum_record, n - lum_count, n);
-        const auto ours = interpolate<E, C>(s.dense.positions, kept, probes, s.validation, 0.0);
+        const auto ours = pp::interpolate_subset<E, C>(s.dense.positions, kept, probes, s.validation, 0.0, 0);
         const double dense_leak = error_of(lum, dense_validation, truth, &near_door);
         const double ours_leak = error_of(lum, ours, truth, &near_door);
         result["light_leak"] = {{"points", near_door.size()}, {"dense_ground_truth_error", dense_leak},

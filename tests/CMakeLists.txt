@@ -28,6 +28,8 @@ probeplace_test(test_simplifier simplify test_simplifier.cpp)
 target_link_libraries(test_simplifier PRIVATE probeplace::knn)
 probeplace_test(test_extending simplify test_extending.cpp)
 target_link_libraries(test_extending PRIVATE probeplace::core)
+probeplace_test(test_simplify_probe_set simplify test_simplify_probe_set.cpp)
+target_link_libraries(test_simplify_probe_set PRIVATE probeplace::knn)
 probeplace_test(test_probe_json cli test_probe_json.cpp)
 target_link_libraries(test_probe_json PRIVATE probeplace::io)
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -171,6 +172,61 @@ TEST(Cli, EvaluateAgreesWithTheLibrary) {
         const glm::vec3 irr = irradiance<SH2>(expected[e], glm::dvec3(d[0], d[1], d[2]));
         EXPECT_NEAR(v["irradiance"][e][2][0].get<double>(), irr.x, 1e-5);
     }
+}
+
+// Average mode writes one sample per point: the sphere mean of radiance, c0 Y0 (Y0 =
+// 1/(2 sqrt(pi))), and irradiance pi times it, from the point's own interpolated coefficients.
+TEST(Cli, EvaluateInAverageModeWritesTheSphereMeans) {
+    write(path("points_avg.json"), R"({"format": "probeplace/points@1", "points": [[0.3, 0.4, 0.5], [0.7, 0.2, 0.6]]})");
+    ASSERT_EQ(run("evaluate " + dense() + " --points " + path("points_avg.json") + " -o " + path("values_avg.json") +
+                  " --directions average").code, 0);
+    const json v = load(path("values_avg.json"));
+    EXPECT_EQ(v["directions"], "average");
+    ASSERT_EQ(v["radiance"].size(), 2u);
+    const double y0 = 0.5 / std::sqrt(3.14159265358979323846);
+    for (int e = 0; e < 2; ++e) {
+        ASSERT_EQ(v["radiance"][e].size(), 1u);
+        ASSERT_EQ(v["irradiance"][e].size(), 1u);
+        for (int ch = 0; ch < 3; ++ch) {
+            const double c0 = v["coefficients"][e][ch].get<double>();
+            EXPECT_NEAR(v["radiance"][e][0][ch].get<double>(), c0 * y0, 1e-6 * (1 + std::fabs(c0)));
+            EXPECT_NEAR(v["irradiance"][e][0][ch].get<double>(), c0 * y0 * 3.14159265358979323846, 1e-5 * (1 + std::fabs(c0)));
+        }
+    }
+}
+
+// evaluate writes radiance and irradiance unweighted: the metric's weighting options would
+// change nothing, so they are refused by name instead of ignored.
+TEST(Cli, EvaluateRefusesOptionsWithNoEffect) {
+    write(path("points_ref.json"), R"({"format": "probeplace/points@1", "points": [[0.3, 0.4, 0.5]]})");
+    for (const std::string option : {"--criterion chrominance", "--weights 1,0,0", "--quantity radiance"}) {
+        const Result r = run("evaluate " + dense() + " --points " + path("points_ref.json") + " -o " + path("never_values.json") +
+                             " " + option);
+        EXPECT_EQ(r.code, 2) << option;
+        EXPECT_NE(r.err.find(option.substr(0, option.find(' '))), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find("no effect"), std::string::npos) << r.err;
+        EXPECT_FALSE(exists(path("never_values.json")));
+    }
+}
+
+// Options that would change nothing are refused by name, exit 2, nothing written.
+TEST(Cli, OptionsWithNoEffectAreRefused) {
+    const std::string out = path("never_refused.json");
+    const std::vector<std::pair<std::string, std::string>> cases = {
+        {"simplify " + dense() + " -o " + out + " --strategy exhaustive --mode lazy", "--mode"},
+        {"simplify " + dense() + " -o " + out + " --strategy exhaustive --threads 2", "--threads"},
+        {"simplify " + dense() + " -o " + out + " --weights 1,0,0 --criterion chrominance", "--criterion"},
+        {"error " + dense() + " --reference " + dense() + " --weights 1,0,0 --criterion luminance", "--criterion"},
+        {"run --builtin cornell-box --out " + path("never_run") + " --positions " + dense(), "--positions"},
+        {"run --builtin cornell-box --out " + path("never_run") + " --walkable-band 0.1,0.5", "--walkable-band"},
+    };
+    for (const auto& [args, option] : cases) {
+        const Result r = run(args);
+        EXPECT_EQ(r.code, 2) << args;
+        EXPECT_NE(r.err.find(option + ": has no effect"), std::string::npos) << args << ": " << r.err;
+    }
+    EXPECT_FALSE(exists(out));
+    EXPECT_FALSE(exists(path("never_run")));
 }
 
 TEST(Cli, KNearestWithAnyKMatchesTheLibrarysClassForThatK) {

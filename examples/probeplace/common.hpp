@@ -4,6 +4,7 @@
 #include <probeplace/core.hpp>
 #include <probeplace/io/probe_set.hpp>
 #include <probeplace/knn.hpp>
+#include <probeplace/simplify_probe_set.hpp>
 #include <probeplace/vdb.hpp>
 
 #include <algorithm>
@@ -90,13 +91,7 @@ inline pp::MetricSettings metric_settings(const Options& o) {
 }
 
 template <class E>
-std::vector<typename E::Coefficients> unflatten(const std::vector<float>& flat) {
-    std::vector<typename E::Coefficients> out(flat.size() / (3 * E::kCount));
-    for (std::size_t i = 0; i < out.size(); ++i)
-        for (int k = 0; k < E::kCount; ++k)
-            out[i][k] = {flat[(i * E::kCount + k) * 3], flat[(i * E::kCount + k) * 3 + 1], flat[(i * E::kCount + k) * 3 + 2]};
-    return out;
-}
+std::vector<typename E::Coefficients> unflatten(const std::vector<float>& flat) { return pp::coefficient_rows<E>(flat); }
 template <class E>
 json coefficients_json(const typename E::Coefficients& c) {
     json row = json::array();
@@ -104,50 +99,45 @@ json coefficients_json(const typename E::Coefficients& c) {
     return row;
 }
 
-/// The tool's k-nearest connectivity: one class for every k in [1, kMaxNeighbours], k chosen at
-/// run time (a class per k made the tool's build several minutes longer; the results are bit
-/// for bit those of KNearestConnectivity<k>).
-constexpr int kMaxNeighbours = 8;
-using KNearest = pp::KNearestConnectivity<kMaxNeighbours>;
-
-/// k of a "knn:K" connectivity option (K in 1..kMaxNeighbours), 0 for "delaunay"; `option`
-/// names the option in the error message.
+/// k of a "knn:K" connectivity option, 0 for "delaunay"; `option` names the option in the error.
 inline int neighbours_of(const std::string& connectivity, const char* option = "--connectivity") {
-    if (connectivity == "delaunay") return 0;
-    if (connectivity.rfind("knn:", 0) == 0) {
-        const std::string k = connectivity.substr(4);
-        char* end = nullptr;
-        const long n = std::strtol(k.c_str(), &end, 10);
-        if (!k.empty() && *end == '\0' && n >= 1 && n <= kMaxNeighbours) return static_cast<int>(n);
-    }
-    throw pp::InputError(std::string(option) + ": expected delaunay or knn:K with K in 1.." +
-                         std::to_string(kMaxNeighbours) + ", got \"" + connectivity + "\"");
+    return pp::ConnectivityChoice::parse(connectivity, option).neighbours;
 }
 
-/// Builds connectivity C over probes `ids` (ascending) with points attached. `neighbours` is
-/// the k of the k-nearest connectivity (required for it; unused by Delaunay).
 template <class C>
-struct Builder {
-    const std::vector<glm::vec3>* positions;
-    const std::vector<glm::vec3>* points;
-    double lattice = 0.0;
-    int neighbours = 0;
-    void operator()(const std::vector<std::uint32_t>& ids, C& out) const {
-        std::vector<glm::vec3> q;
-        q.reserve(ids.size());
-        for (const auto i : ids) q.push_back((*positions)[i]);
-        if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>) {
-            pp::DelaunayOptions o;
-            o.lattice = lattice;
-            out.build(q.data(), q.size(), o);
-        } else {
-            if (neighbours < 1) throw pp::Error("Builder: the k of the k-nearest connectivity is not set");
-            out.set_neighbour_count(neighbours);
-            out.build(q.data(), q.size());
-        }
-        out.attach_points(points->data(), points->size());
-    }
-};
+using Builder = pp::ConnectivityBuilder<C>;
+
+/// The report@1 fields every command that simplifies writes (probeplace simplify, run):
+/// counts, the errors, the removal record and the metric's and queue's settings; the caller
+/// adds its own input, settings and timings.
+inline json simplification_report(const pp::SimplifyResult& r, const pp::SimplifyRequest& q, std::size_t input_probes,
+                                  std::size_t evaluation_points, std::size_t validation_points) {
+    json report;
+    report["format"] = "probeplace/report@1";
+    report["input_probes"] = input_probes;
+    report["kept_probes"] = r.kept_ids.size();
+    report["evaluation_points"] = evaluation_points;
+    report["validation_points"] = validation_points;
+    const pp::MetricSettings& ms = q.metric;
+    report["settings"] = {{"encoding", r.kept.encoding},
+                          {"weights", {ms.weights.luminance, ms.weights.co, ms.weights.cg}},
+                          {"quantity", ms.quantity == pp::Quantity::radiance ? "radiance" : "irradiance"},
+                          {"directions", ms.directions}, {"epsilon", r.epsilon},
+                          {"epsilon_fraction", ms.epsilon_fraction},
+                          {"target_count", q.settings.target_count}, {"target_fraction", q.settings.target_fraction},
+                          {"tolerance_percent", q.settings.tolerance_percent}, {"connectivity", q.connectivity.name()},
+                          {"strategy", q.strategy == pp::Strategy::exhaustive ? "exhaustive" : "queue"},
+                          {"mode", q.settings.mode == pp::QueueMode::lazy ? "lazy" : "eager"},
+                          {"threads", r.threads}, {"reference", r.reference_given ? "given" : "dense"}};
+    report["initial_error_percent"] = r.record.initial_error;
+    report["error_percent"] = r.error_percent;
+    report["validation_error_percent"] = r.validation_error_percent ? json(*r.validation_error_percent) : json(nullptr);
+    report["removal_order"] = r.record.order;
+    report["error_after_removal"] = r.record.error_after;
+    report["stop_reason"] = pp::to_string(r.record.stop);
+    report["cost_evaluations"] = r.record.cost_evaluations;
+    return report;
+}
 
 class Progress {
 public:

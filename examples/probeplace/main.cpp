@@ -60,174 +60,79 @@ PointSet read_points(const std::string& path, const std::string& encoding) {
     return p;
 }
 
-template <class E, class C>
 int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
-    const auto t_setup = std::chrono::steady_clock::now();
-    const auto probes = unflatten<E>(in.coefficients);
-    if (in.evaluation_points.empty())
-        throw pp::InputError(o.input + ": /evaluation_points: missing or empty; the simplifier needs EPs");
-    const pp::MetricSettings ms = metric_settings(o);
-    // The simplifier visits the EPs of a star together: it gets them in spatial order (the
-    // output keeps the input's order; see spatial_order).
-    const auto ep_order = pp::spatial_order(in.evaluation_points.data(), in.evaluation_points.size());
-    std::vector<glm::vec3> points(ep_order.size());
-    for (std::size_t i = 0; i < ep_order.size(); ++i) points[i] = in.evaluation_points[ep_order[i]];
-    Builder<C> builder{&in.positions, &points, 0.0, neighbours_of(o.connectivity)};
-    C connectivity;
-    std::vector<std::uint32_t> all(in.positions.size());
-    for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
-    try {
-        builder(all, connectivity);
-    } catch (const pp::InputError& e) {
-        throw pp::InputError(o.input + ": /positions: " + e.what());
-    }
-    if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>) builder.lattice = connectivity.triangulation().lattice();
-    std::vector<typename E::Coefficients> reference;
-    if (in.reference.empty()) {
-        reference = pp::interpolate_points<E>(connectivity, probes.data());
-    } else {
-        const auto rows = unflatten<E>(in.reference);
-        for (const std::uint32_t e : ep_order) reference.push_back(rows[e]);
-    }
-    pp::Metric<E> metric(ms);
-    metric.set_reference(reference.data(), reference.size());
-
-    // Validation EPs: measured, never optimised.
-    PointSet validation;
-    std::unique_ptr<pp::Metric<E>> validation_metric;
-    if (!o.validation.empty()) {
-        validation = read_points(o.validation, in.encoding);
-        C dense;
-        Builder<C>{&in.positions, &validation.points, builder.lattice, builder.neighbours}(all, dense);
-        const auto vref = validation.reference.empty() ? pp::interpolate_points<E>(dense, probes.data())
-                                                       : unflatten<E>(validation.reference);
-        validation_metric = std::make_unique<pp::Metric<E>>(ms);
-        validation_metric->set_reference(vref.data(), vref.size());
-    }
-    std::vector<std::uint8_t> pinned(in.positions.size(), 0);
-    for (const auto p : in.pinned) pinned[p] = 1;
-
-    pp::SimplifySettings ss;
-    ss.target_count = o.target_count;
-    ss.target_fraction = o.target_fraction;
-    ss.tolerance_percent = o.tolerance;
-    ss.mode = o.mode == "lazy" ? pp::QueueMode::lazy : pp::QueueMode::eager;
-    ss.threads = thread_count(o.threads);
+    pp::SimplifyRequest q;
+    q.source = o.input;
+    q.metric = metric_settings(o);
+    q.connectivity = pp::ConnectivityChoice::parse(o.connectivity, "--connectivity");
+    q.strategy = o.strategy == "exhaustive" ? pp::Strategy::exhaustive : pp::Strategy::queue;
+    q.settings.target_count = o.target_count;
+    q.settings.target_fraction = o.target_fraction;
+    q.settings.tolerance_percent = o.tolerance;
+    q.settings.mode = o.mode == "lazy" ? pp::QueueMode::lazy : pp::QueueMode::eager;
+    q.settings.threads = thread_count(o.threads);
     Progress progress(true);
-    ss.progress = [&](std::size_t r, std::size_t l, double e) { return progress(r, l, e); };
-    const double setup_seconds = seconds_since(t_setup);
-
-    const auto t_simplify = std::chrono::steady_clock::now();
-    pp::RemovalRecord record;
-    if (o.strategy == "exhaustive") {
-        record = pp::simplify_exhaustive<E, C>(builder, in.positions.size(), probes.data(), metric, ss, pinned.data());
-    } else {
-        pp::Simplifier<E, C> simplifier(connectivity, probes.data(), metric, pinned.data());
-        record = simplifier.run(ss);
+    q.settings.progress = [&](std::size_t r, std::size_t l, double e) { return progress(r, l, e); };
+    if (!o.validation.empty()) {
+        PointSet v = read_points(o.validation, in.encoding);
+        q.validation = pp::ValidationPoints{std::move(v.points), std::move(v.reference), o.validation};
     }
+    const pp::SimplifyResult r = pp::simplify_probe_set(in, q);
     progress.done();
-    const double simplify_seconds = seconds_since(t_simplify);
 
-    const auto t_write = std::chrono::steady_clock::now();
-    const std::vector<std::uint32_t> kept = pp::apply_prefix(record, record.order.size(), in.positions.size());
-    C final_connectivity;
-    builder(kept, final_connectivity);
-    std::vector<typename E::Coefficients> kept_probes;
-    for (const auto i : kept) kept_probes.push_back(probes[i]);
-    const double final_error = pp::global_error<E>(final_connectivity, kept_probes.data(), metric);
-    json validation_error = nullptr;
-    if (validation_metric) {
-        C v;
-        Builder<C>{&in.positions, &validation.points, builder.lattice, builder.neighbours}(kept, v);
-        validation_error = pp::global_error<E>(v, kept_probes.data(), *validation_metric);
-    }
-
-    pp::ProbeSet out;
-    out.encoding = in.encoding;
-    std::vector<std::uint32_t> new_index(in.positions.size(), pp::kNone);
-    for (std::uint32_t i = 0; i < kept.size(); ++i) {
-        new_index[kept[i]] = i;
-        out.positions.push_back(in.positions[kept[i]]);
-        out.coefficients.insert(out.coefficients.end(), in.coefficients.begin() + kept[i] * in.row(),
-                                in.coefficients.begin() + (kept[i] + 1) * in.row());
-        out.source_indices.push_back(in.source_indices.empty() ? kept[i] : in.source_indices[kept[i]]);
-    }
-    for (const auto p : in.pinned)
-        if (new_index[p] != pp::kNone) out.pinned.push_back(new_index[p]);
-    out.evaluation_points = in.evaluation_points;
-    out.reference = in.reference;
-    // The final connectivity was built over the kept probes only: its vertex ids are already
-    // the output indices.
-    if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>)
-        out.tetrahedra = final_connectivity.triangulation().tetrahedra();
-    const std::string summary_line =
-        "probeplace simplify: " + std::to_string(in.positions.size()) + " -> " + std::to_string(kept.size()) +
-        " probes, error " + std::to_string(final_error) + "% on " + std::to_string(in.evaluation_points.size()) +
-        " EPs, stop: " + pp::to_string(record.stop) + ", " + std::to_string(simplify_seconds) + " s";
-
-    json report;
-    report["format"] = "probeplace/report@1";
+    json report = simplification_report(r, q, in.positions.size(), in.evaluation_points.size(),
+                                        q.validation ? q.validation->points.size() : 0);
     report["input"] = o.input;
-    report["input_probes"] = in.positions.size();
-    report["kept_probes"] = kept.size();
-    report["evaluation_points"] = in.evaluation_points.size();
-    report["validation_points"] = validation.points.size();
-    report["settings"] = {{"encoding", in.encoding}, {"criterion", o.weights.empty() ? o.criterion : "custom"},
-                          {"weights", {ms.weights.luminance, ms.weights.co, ms.weights.cg}},
-                          {"quantity", o.quantity}, {"directions", o.directions},
-                          {"epsilon", metric.epsilon()}, {"epsilon_fraction", ms.epsilon_fraction},
-                          {"target_count", o.target_count}, {"target_fraction", o.target_fraction},
-                          {"tolerance_percent", o.tolerance}, {"connectivity", o.connectivity},
-                          {"strategy", o.strategy}, {"mode", o.mode}, {"threads", ss.threads},
-                          {"reference", in.reference.empty() ? "dense" : "given"},
-                          {"validation", o.validation}};
-    report["initial_error_percent"] = record.initial_error;
-    report["error_percent"] = final_error;
-    report["validation_error_percent"] = validation_error;
-    report["removal_order"] = record.order;
-    report["error_after_removal"] = record.error_after;
-    report["stop_reason"] = pp::to_string(record.stop);
-    report["cost_evaluations"] = record.cost_evaluations;
-    const double write_seconds = seconds_since(t_write);
-    report["timings_s"] = {{"read", read_seconds}, {"setup", setup_seconds}, {"simplify", simplify_seconds},
-                           {"finish", write_seconds}};
+    report["settings"]["criterion"] = o.weights.empty() ? o.criterion : "custom";
+    report["settings"]["directions"] = o.directions;
+    report["settings"]["validation"] = o.validation;
+    report["timings_s"] = {{"read", read_seconds}, {"setup", r.setup_seconds}, {"simplify", r.simplify_seconds},
+                           {"finish", r.finish_seconds}};
     report["peak_memory_bytes"] = peak_memory_bytes();
 
     // Serialise everything first, then write: a failure cannot leave one file without the other.
     const std::string report_text = report.dump(2) + "\n";
-    if (is_vdb(o.output)) pp::write_probe_set_vdb(o.output, out);
-    else pp::write_file_atomically(o.output, pp::probe_set_json(out).dump() + "\n");
+    if (is_vdb(o.output)) pp::write_probe_set_vdb(o.output, r.kept);
+    else pp::write_file_atomically(o.output, pp::probe_set_json(r.kept).dump() + "\n");
     if (!o.report.empty()) pp::write_file_atomically(o.report, report_text);
-    std::printf("%s\n", summary_line.c_str());
+    std::printf("probeplace simplify: %zu -> %zu probes, error %f%% on %zu EPs, stop: %s, %f s\n", in.positions.size(),
+                r.kept_ids.size(), r.error_percent, in.evaluation_points.size(), pp::to_string(r.record.stop),
+                r.simplify_seconds);
     return 0;
 }
 
+/// Values at points: the interpolated coefficients, and radiance and irradiance in each of the
+/// metric's directions, or once as the sphere mean in average mode.
 template <class E, class C>
 int evaluate(const Options& o, const pp::ProbeSet& in) {
     const auto probes = unflatten<E>(in.coefficients);
     const PointSet points = read_points(o.points, in.encoding);
-    C connectivity;
     std::vector<std::uint32_t> all(in.positions.size());
     for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
-    Builder<C>{&in.positions, &points.points, 0.0, neighbours_of(o.connectivity)}(all, connectivity);
     const pp::MetricSettings ms = metric_settings(o);
-    const std::vector<glm::dvec3> dirs = pp::fibonacci_directions(ms.directions > 0 ? std::size_t(ms.directions) : 0);
-    const auto values = pp::interpolate_points<E>(connectivity, probes.data());
+    const bool average = ms.directions == 0;
+    const std::vector<glm::dvec3> dirs = pp::fibonacci_directions(average ? 0 : std::size_t(ms.directions));
+    const auto values = pp::interpolate_subset<E, C>(in.positions, all, probes, points.points, 0.0, neighbours_of(o.connectivity));
     json j;
     j["format"] = "probeplace/values@1";
     j["encoding"] = in.encoding;
     j["points"] = pp::detail::points_json(points.points);
     json d = json::array();
     for (const auto& w : dirs) d.push_back({w.x, w.y, w.z});
-    j["directions"] = d;
+    j["directions"] = average ? json("average") : d;
     json coeffs = json::array(), irr = json::array(), rad = json::array();
+    const auto rgb = [](const glm::vec3& v) { return json{double(v.x), double(v.y), double(v.z)}; };
     for (const auto& c : values) {
         coeffs.push_back(coefficients_json<E>(c));
         json ir = json::array(), ra = json::array();
+        if (average) {  // the sphere means the metric's average mode compares (see metric.hpp)
+            const glm::vec3 m = pp::mean<E>(c);
+            ra.push_back(rgb(m));
+            ir.push_back(rgb(m * static_cast<float>(pp::kPi)));
+        }
         for (const auto& w : dirs) {
-            const glm::vec3 e = pp::irradiance<E>(c, w), l = pp::radiance<E>(c, w);
-            ir.push_back({double(e.x), double(e.y), double(e.z)});
-            ra.push_back({double(l.x), double(l.y), double(l.z)});
+            ir.push_back(rgb(pp::irradiance<E>(c, w)));
+            ra.push_back(rgb(pp::radiance<E>(c, w)));
         }
         irr.push_back(ir);
         rad.push_back(ra);
@@ -236,7 +141,8 @@ int evaluate(const Options& o, const pp::ProbeSet& in) {
     j["irradiance"] = irr;
     j["radiance"] = rad;
     pp::write_file_atomically(o.output, j.dump() + "\n");
-    std::printf("probeplace evaluate: %zu points, %zu directions -> %s\n", points.points.size(), dirs.size(), o.output.c_str());
+    std::printf("probeplace evaluate: %zu points, %s -> %s\n", points.points.size(),
+                average ? "sphere means" : (std::to_string(dirs.size()) + " directions").c_str(), o.output.c_str());
     return 0;
 }
 
@@ -250,36 +156,19 @@ int error(const Options& o, const pp::ProbeSet& in) {
     std::vector<std::uint32_t> all_dense(dense.positions.size()), all(in.positions.size());
     for (std::uint32_t i = 0; i < all_dense.size(); ++i) all_dense[i] = i;
     for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
-    std::vector<typename E::Coefficients> reference;
-    if (dense.reference.empty()) {
-        C d;
-        Builder<C>{&dense.positions, &dense.evaluation_points, 0.0, neighbours_of(o.connectivity)}(all_dense, d);
-        const auto dp = unflatten<E>(dense.coefficients);
-        reference = pp::interpolate_points<E>(d, dp.data());
-    } else {
-        reference = unflatten<E>(dense.reference);
-    }
+    const int neighbours = neighbours_of(o.connectivity);
+    const auto reference = dense.reference.empty()
+                               ? pp::interpolate_subset<E, C>(dense.positions, all_dense, unflatten<E>(dense.coefficients),
+                                                              dense.evaluation_points, 0.0, neighbours)
+                               : unflatten<E>(dense.reference);
     pp::Metric<E> metric(metric_settings(o));
     metric.set_reference(reference.data(), reference.size());
     C c;
-    Builder<C>{&in.positions, &dense.evaluation_points, 0.0, neighbours_of(o.connectivity)}(all, c);
+    Builder<C>{&in.positions, &dense.evaluation_points, 0.0, neighbours}(all, c);
     const auto probes = unflatten<E>(in.coefficients);
     const double e = pp::global_error<E>(c, probes.data(), metric);
     std::printf("error_percent %.9g\n", e);
     return 0;
-}
-
-template <class E, class C>
-int dispatch_command(const std::string& command, const Options& o, const pp::ProbeSet& in, double read_seconds) {
-    if (command == "simplify") return simplify<E, C>(o, in, read_seconds);
-    if (command == "evaluate") return evaluate<E, C>(o, in);
-    return error<E, C>(o, in);
-}
-
-template <class E>
-int dispatch_connectivity(const std::string& command, const Options& o, const pp::ProbeSet& in, double t) {
-    if (neighbours_of(o.connectivity) == 0) return dispatch_command<E, pp::DelaunayConnectivity>(command, o, in, t);
-    return dispatch_command<E, KNearest>(command, o, in, t);
 }
 
 int run_on_probes(const std::string& command, const Options& o) {
@@ -290,9 +179,14 @@ int run_on_probes(const std::string& command, const Options& o) {
         throw pp::InputError("--mode: expected eager or lazy, got \"" + o.mode + "\"");
     const pp::ProbeSet in = read_probes(o.input);
     const double read_seconds = seconds_since(t0);
-    if (in.encoding == "sh2") return dispatch_connectivity<pp::SH2>(command, o, in, read_seconds);
-    if (in.encoding == "sh3") return dispatch_connectivity<pp::SH3>(command, o, in, read_seconds);
-    return dispatch_connectivity<pp::AmbientCube>(command, o, in, read_seconds);
+    if (command == "simplify") return simplify(o, in, read_seconds);
+    return pp::with_encoding(in.encoding, [&](auto encoding) {
+        return pp::with_connectivity(pp::ConnectivityChoice::parse(o.connectivity, "--connectivity"), [&](auto connectivity) {
+            using E = typename decltype(encoding)::type;
+            using C = typename decltype(connectivity)::type;
+            return command == "evaluate" ? evaluate<E, C>(o, in) : error<E, C>(o, in);
+        });
+    });
 }
 
 template <class E>
@@ -323,9 +217,9 @@ int synth(const Options& o) {
         for (int k = 0; k < 3; ++k) p[k] = 0.05f + 0.9f * float((rng() >> 11) * (1.0 / 9007199254740992.0));
         s.evaluation_points.push_back(p);
     }
-    if (o.encoding == "sh2") synth_coefficients<pp::SH2>(s.positions, size, s.coefficients);
-    else if (o.encoding == "sh3") synth_coefficients<pp::SH3>(s.positions, size, s.coefficients);
-    else synth_coefficients<pp::AmbientCube>(s.positions, size, s.coefficients);
+    pp::with_encoding(o.encoding, [&](auto encoding) {
+        synth_coefficients<typename decltype(encoding)::type>(s.positions, size, s.coefficients);
+    });
     if (is_vdb(o.output)) pp::write_probe_set_vdb(o.output, s);
     else pp::write_probe_set(o.output, s);
     std::printf("probeplace synth: %zu probes (%dx%dx%d grid) and %zu EPs of the synthetic room, %s -> %s\n",
@@ -333,12 +227,34 @@ int synth(const Options& o) {
     return 0;
 }
 
-void add_metric_options(CLI::App* c, Options& o) {
-    c->add_option("--criterion", o.criterion, "luminance or chrominance")->capture_default_str();
-    c->add_option("--weights", o.weights, "custom weights wY,wCo,wCg (overrides --criterion)");
-    c->add_option("--quantity", o.quantity, "irradiance or radiance")->capture_default_str();
+/// The metric's options. Without `weighted` (evaluate, which writes radiance and irradiance
+/// unweighted), --criterion, --weights and --quantity are accepted by the parser only to be
+/// refused with a message (see refuse_unused).
+std::vector<CLI::Option*> add_metric_options(CLI::App* c, Options& o, bool weighted = true) {
+    std::vector<CLI::Option*> unused;
+    const auto add = [&](const char* name, std::string& value, const char* help) {
+        CLI::Option* option = c->add_option(name, value, weighted ? help : "not used by this command");
+        if (!weighted) unused.push_back(option);
+        return option;
+    };
+    add("--criterion", o.criterion, "luminance or chrominance")->capture_default_str();
+    add("--weights", o.weights, "custom weights wY,wCo,wCg (overrides --criterion)");
+    add("--quantity", o.quantity, "irradiance or radiance")->capture_default_str();
     c->add_option("--directions", o.directions, "sample directions N, or average")->capture_default_str();
     c->add_option("--connectivity", o.connectivity, "delaunay or knn:K (K in 1..8)")->capture_default_str();
+    return unused;
+}
+
+/// --weights replaces the criterion's weights: a --criterion beside it would do nothing.
+void refuse_with_weights(const CLI::App* command) {
+    if (command->count("--weights") > 0 && command->count("--criterion") > 0)
+        throw pp::InputError("--criterion: has no effect with --weights, which sets the weights itself");
+}
+
+/// Options a command accepts from the shared set but does not use: an error, not a silent no-op.
+void refuse_unused(const std::string& context, const std::vector<CLI::Option*>& options, const char* why) {
+    for (const CLI::Option* option : options)
+        if (option->count() > 0) throw pp::InputError(option->get_name() + ": has no effect " + context + ": " + why);
 }
 
 }  // namespace
@@ -356,15 +272,16 @@ int main(int argc, char** argv) {
     simplify_cmd->add_option("--target-fraction", o.target_fraction, "stop at this fraction of the input")->excludes(count);
     simplify_cmd->add_option("--tolerance", o.tolerance, "maximum error in percent (negative: none)")->capture_default_str();
     simplify_cmd->add_option("--strategy", o.strategy, "queue or exhaustive")->capture_default_str();
-    simplify_cmd->add_option("--mode", o.mode, "eager or lazy")->capture_default_str();
-    simplify_cmd->add_option("--threads", o.threads, "worker threads (0: all cores)")->capture_default_str()->check(CLI::Range(0u, 256u));
+    CLI::Option* mode = simplify_cmd->add_option("--mode", o.mode, "eager or lazy (queue strategy)")->capture_default_str();
+    CLI::Option* threads = simplify_cmd->add_option("--threads", o.threads, "worker threads (0: all cores; queue strategy)")
+                               ->capture_default_str()->check(CLI::Range(0u, 256u));
     simplify_cmd->add_option("--validation", o.validation, "validation EPs (probeplace/points@1 or a probe set's EPs)");
 
     auto* evaluate_cmd = app.add_subcommand("evaluate", "interpolate a probe set at points");
     evaluate_cmd->add_option("probes", o.input, "probe set")->required();
     evaluate_cmd->add_option("--points", o.points, "points (probeplace/points@1)")->required();
     evaluate_cmd->add_option("-o,--output", o.output, "values file (probeplace/values@1)")->required();
-    add_metric_options(evaluate_cmd, o);
+    const auto evaluate_unused = add_metric_options(evaluate_cmd, o, false);
 
     auto* error_cmd = app.add_subcommand("error", "global error of a probe set against a dense set's EPs");
     error_cmd->add_option("probes", o.input, "probe set")->required();
@@ -414,8 +331,17 @@ int main(int argc, char** argv) {
     try {
         if (run_cmd->parsed()) return run_pipeline(r);
         if (synth_cmd->parsed()) return synth(o);
-        if (simplify_cmd->parsed()) return run_on_probes("simplify", o);
-        if (evaluate_cmd->parsed()) return run_on_probes("evaluate", o);
+        if (simplify_cmd->parsed()) {
+            if (o.strategy == "exhaustive")
+                refuse_unused("with --strategy exhaustive", {mode, threads}, "it has no queue and runs on one thread");
+            refuse_with_weights(simplify_cmd);
+            return run_on_probes("simplify", o);
+        }
+        if (evaluate_cmd->parsed()) {
+            refuse_unused("on evaluate", evaluate_unused, "it writes radiance and irradiance, unweighted (see --directions)");
+            return run_on_probes("evaluate", o);
+        }
+        refuse_with_weights(error_cmd);
         return run_on_probes("error", o);
     } catch (const pp::Error& e) {
         std::fprintf(stderr, "probeplace: error: %s\n", e.what());

@@ -126,8 +126,8 @@ void draw_slices(const Setup& s, const std::vector<std::uint32_t>& all, const st
     std::vector<glm::vec3> points;
     for (int j = 0; j < nz; ++j)
         for (int i = 0; i < nx; ++i) points.push_back({b.min.x + (i + 0.5f) * step, y, b.min.z + (j + 0.5f) * step});
-    const auto dense = interpolate<E, C>(s.dense.positions, all, probes, points, lattice, neighbours);
-    const auto simple = interpolate<E, C>(s.dense.positions, kept, probes, points, lattice, neighbours);
+    const auto dense = pp::interpolate_subset<E, C>(s.dense.positions, all, probes, points, lattice, neighbours);
+    const auto simple = pp::interpolate_subset<E, C>(s.dense.positions, kept, probes, points, lattice, neighbours);
     pp::Metric<E> metric(ms);
     metric.set_reference(dense.data(), dense.size());
     std::vector<double> error(points.size());
@@ -176,40 +176,32 @@ std::string ply_text(const std::vector<glm::vec3>& p, const std::vector<pictures
 
 template <class E, class C>
 int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
-    const pp::MetricSettings ms = run_metric(o);
-    const auto probes = rows<E>(s.dense.coefficients);
     const std::size_t n = s.dense.positions.size();
-    std::vector<std::uint32_t> all(n);
-    for (std::uint32_t i = 0; i < n; ++i) all[i] = i;
-
     stages.begin("simplify");
-    Builder<C> builder{&s.dense.positions, &s.dense.evaluation_points, 0.0, neighbours_of(o.connectivity)};
-    C connectivity;
-    builder(all, connectivity);
-    if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>) builder.lattice = connectivity.triangulation().lattice();
-    const auto reference = s.dense.reference.empty() ? pp::interpolate_points<E>(connectivity, probes.data())
-                                                     : rows<E>(s.dense.reference);
-    pp::Metric<E> metric(ms);
-    metric.set_reference(reference.data(), reference.size());
-    pp::SimplifySettings ss;
-    ss.target_count = o.target_count;
-    ss.target_fraction = o.target_fraction;
-    ss.tolerance_percent = o.tolerance;
-    ss.threads = thread_count(o.threads);
-    ss.progress = [&](std::size_t removed, std::size_t, double) { return stages.progress(removed, n); };
-    pp::RemovalRecord record;
-    {
-        pp::Simplifier<E, C> simplifier(connectivity, probes.data(), metric);
-        record = simplifier.run(ss);
-    }
+    pp::SimplifyRequest q;
+    q.source = "the dense set";
+    q.metric = run_metric(o);
+    q.connectivity = pp::ConnectivityChoice::parse(o.connectivity, "--connectivity");
+    q.settings.target_count = o.target_count;
+    q.settings.target_fraction = o.target_fraction;
+    q.settings.tolerance_percent = o.tolerance;
+    q.settings.threads = thread_count(o.threads);
+    q.settings.progress = [&](std::size_t removed, std::size_t, double) { return stages.progress(removed, n); };
+    q.spatial_order = false;           // the scatter comes in VDB leaf order already
+    q.keep_evaluation_points = false;  // they are in dense.vdb
+    q.validation = pp::ValidationPoints{s.validation, {}, "the validation EPs"};
+    const pp::SimplifyResult r = pp::simplify_probe_set(s.dense, q);
     check_interrupt();
-    const auto kept = pp::apply_prefix(record, record.order.size(), n);
+    const std::vector<std::uint32_t>& kept = r.kept_ids;
+    const pp::ProbeSet& out = r.kept;
     stages.end();
 
     stages.begin("evaluate");
-    const auto kept_at = [&](const std::vector<glm::vec3>& points) {
-        return interpolate<E, C>(s.dense.positions, kept, probes, points, builder.lattice, builder.neighbours);
-    };
+    const pp::MetricSettings& ms = q.metric;
+    const auto probes = pp::coefficient_rows<E>(s.dense.coefficients);
+    std::vector<std::uint32_t> all(n);
+    for (std::uint32_t i = 0; i < n; ++i) all[i] = i;
+    const int neighbours = q.connectivity.neighbours;
     const auto error_of = [&](const std::vector<typename E::Coefficients>& values,
                               const std::vector<typename E::Coefficients>& truth) {
         pp::Metric<E> m(ms);
@@ -218,28 +210,14 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
         for (std::size_t i = 0; i < values.size(); ++i) sum += m.point_error(i, values[i]);
         return m.to_percent(sum);
     };
-    const double training_error = error_of(kept_at(s.dense.evaluation_points), reference);
-    const auto dense_at_validation = interpolate<E, C>(s.dense.positions, all, probes, s.validation, builder.lattice, builder.neighbours);
-    const auto kept_at_validation = kept_at(s.validation);
-    const auto truth = rows<E>(s.validation_truth);
-    const double validation_error = error_of(kept_at_validation, dense_at_validation);
+    const auto dense_at_validation = pp::interpolate_subset<E, C>(s.dense.positions, all, probes, s.validation, r.lattice, neighbours);
+    const auto kept_at_validation = pp::interpolate_subset<E, C>(s.dense.positions, kept, probes, s.validation, r.lattice, neighbours);
+    const auto truth = pp::coefficient_rows<E>(s.validation_truth);
     const double ground_truth_error = error_of(kept_at_validation, truth);
     const double dense_ground_truth_error = error_of(dense_at_validation, truth);
-
-    pp::ProbeSet out;
-    out.encoding = s.dense.encoding;
-    for (const auto i : kept) {
-        out.positions.push_back(s.dense.positions[i]);
-        out.coefficients.insert(out.coefficients.end(), s.dense.coefficients.begin() + i * s.dense.row(),
-                                s.dense.coefficients.begin() + (i + 1) * s.dense.row());
-        out.source_indices.push_back(i);
-        if (!s.dense.noise.empty()) out.noise.push_back(s.dense.noise[i]);
-    }
-    if constexpr (std::is_same_v<C, pp::DelaunayConnectivity>) {
-        C final_connectivity;
-        builder(kept, final_connectivity);
-        out.tetrahedra = final_connectivity.triangulation().tetrahedra();
-    }
+    const double training_error = r.error_percent;
+    const double validation_error = r.validation_error_percent.value_or(0.0);
+    const pp::RemovalRecord& record = r.record;
     std::vector<typename E::Coefficients> kept_probes;
     for (const auto i : kept) kept_probes.push_back(probes[i]);
     const float exposure = exposure_of<E>(probes);
@@ -252,37 +230,22 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
     const std::string tmp_suffix = ".part";
     draw_error_curve(record, n, o.tolerance, dir + "error_curve.png" + tmp_suffix);
     draw_views(s.scene, s.dense.positions, out.positions, colours, dir + "views.png" + tmp_suffix);
-    draw_slices<E, C>(s, all, kept, probes, builder.lattice, builder.neighbours, ms, exposure, dir + "slices.png" + tmp_suffix);
+    draw_slices<E, C>(s, all, kept, probes, r.lattice, neighbours, ms, exposure, dir + "slices.png" + tmp_suffix);
     stages.end();
 
-    json report;
-    report["format"] = "probeplace/report@1";
-    report["scene"] = s.scene.name;
-    report["input_probes"] = n;
-    report["kept_probes"] = kept.size();
+    json report = simplification_report(r, q, n, s.dense.evaluation_points.size(), s.validation.size());
     report["kept_fraction"] = n ? double(kept.size()) / n : 0.0;
-    report["evaluation_points"] = s.dense.evaluation_points.size();
-    report["validation_points"] = s.validation.size();
-    report["settings"] = {{"encoding", o.encoding}, {"criterion", o.criterion},
-                          {"weights", {ms.weights.luminance, ms.weights.co, ms.weights.cg}},
-                          {"quantity", "irradiance"}, {"directions", ms.directions}, {"epsilon", metric.epsilon()},
-                          {"target_count", o.target_count}, {"target_fraction", o.target_fraction},
-                          {"tolerance_percent", o.tolerance}, {"connectivity", o.connectivity},
-                          {"strategy", "queue"}, {"mode", "eager"}, {"threads", ss.threads},
-                          {"reference", o.reference}, {"seed", o.seed}, {"placement", o.placement},
-                          {"spacing", s.spacing}, {"surface_distance", s.surface_distance},
-                          {"ep_source", o.ep_source}, {"bake_quality", o.quality}};
+    report["scene"] = s.scene.name;
+    json& settings = report["settings"];
+    settings["criterion"] = o.criterion;
+    settings["reference"] = o.reference;
+    settings.update(json{{"seed", o.seed}, {"placement", o.placement}, {"spacing", s.spacing},
+                         {"surface_distance", s.surface_distance}, {"ep_source", o.ep_source},
+                         {"bake_quality", o.quality}});
     report["placement"] = s.placement;
     report["bake"] = s.bake;
-    report["initial_error_percent"] = record.initial_error;
-    report["error_percent"] = training_error;
-    report["validation_error_percent"] = validation_error;
     report["ground_truth_error_percent"] = ground_truth_error;
     report["dense_ground_truth_error_percent"] = dense_ground_truth_error;
-    report["removal_order"] = record.order;
-    report["error_after_removal"] = record.error_after;
-    report["stop_reason"] = pp::to_string(record.stop);
-    report["cost_evaluations"] = record.cost_evaluations;
     report["timings_s"] = stages.timings;
     report["peak_memory_bytes"] = peak_memory_bytes();
     report["warnings"] = s.warnings;
@@ -326,25 +289,16 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
     return 0;
 }
 
-template <class E>
-int finish_connectivity(const RunOptions& o, Setup& s, StageReporter& st) {
-    if (neighbours_of(o.connectivity) == 0) return finish<E, pp::DelaunayConnectivity>(o, s, st);
-    return finish<E, KNearest>(o, s, st);
-}
-
 int pipeline(const RunOptions& o) {
     StageReporter stages;
     Setup s = prepare(o, stages);
-    if (o.encoding == "sh2") {
-        bake_setup<pp::SH2>(o, s, stages);
-        return finish_connectivity<pp::SH2>(o, s, stages);
-    }
-    if (o.encoding == "sh3") {
-        bake_setup<pp::SH3>(o, s, stages);
-        return finish_connectivity<pp::SH3>(o, s, stages);
-    }
-    bake_setup<pp::AmbientCube>(o, s, stages);
-    return finish_connectivity<pp::AmbientCube>(o, s, stages);
+    return pp::with_encoding(o.encoding, [&](auto encoding) {
+        using E = typename decltype(encoding)::type;
+        bake_setup<E>(o, s, stages);
+        return pp::with_connectivity(pp::ConnectivityChoice::parse(o.connectivity, "--connectivity"), [&](auto connectivity) {
+            return finish<E, typename decltype(connectivity)::type>(o, s, stages);
+        });
+    });
 }
 
 }  // namespace

@@ -87,21 +87,6 @@ struct Setup {
     std::vector<std::string> warnings;
 };
 
-template <class E>
-std::vector<typename E::Coefficients> rows(const std::vector<float>& flat) { return unflatten<E>(flat); }
-
-/// Interpolation of probes `ids` (a subset of `positions`) at `points` with connectivity C
-/// (`neighbours`: its k when it is the k-nearest one).
-template <class E, class C>
-std::vector<typename E::Coefficients> interpolate(const std::vector<glm::vec3>& positions, const std::vector<std::uint32_t>& ids,
-                                                  const std::vector<typename E::Coefficients>& probes,
-                                                  const std::vector<glm::vec3>& points, double lattice, int neighbours = 0) {
-    C connectivity;
-    Builder<C>{&positions, &points, lattice, neighbours}(ids, connectivity);
-    std::vector<typename E::Coefficients> local;
-    for (const auto i : ids) local.push_back(probes[i]);
-    return pp::interpolate_points<E>(connectivity, local.data());
-}
 
 /// Loads the scene, places and culls the dense probes, and scatters the EPs (not yet baked).
 /// `given` (may be null) replaces the scene file or built-in (benchmarks build scenes in code).
@@ -120,6 +105,12 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
         if (std::find(options.begin(), options.end(), *value) == options.end())
             throw pp::InputError(std::string(name) + ": unknown value \"" + *value + "\"");
     }
+    // Options that would change nothing are refused, not ignored.
+    if (!o.positions_file.empty() && o.placement != "user")
+        throw pp::InputError("--positions: has no effect with --placement " + o.placement + " (it is for --placement user)");
+    if (!o.walkable_band.empty() && o.ep_source != "walkable")
+        throw pp::InputError("--walkable-band: has no effect with --ep-source " + o.ep_source +
+                             " (it is for --ep-source walkable)");
     run_metric(o);  // checks --criterion early
     neighbours_of(o.connectivity);  // and --connectivity, before hours of baking
     // The output folder must exist (or be creatable) and be writable before hours of baking.

@@ -1,6 +1,7 @@
 /// @file
 /// @brief ProbeSet: a probe set in memory (positions, coefficients, EPs, reference), the shape
-/// shared by the JSON (io/) and VDB (vdb/) file forms. GLM and the standard library only.
+/// shared by the JSON (io/) and VDB (vdb/) file forms, and with_encoding, which turns an
+/// encoding's name into its type. GLM and the standard library only.
 #pragma once
 
 #include <array>
@@ -9,6 +10,9 @@
 #include <vector>
 
 #include <glm/vec3.hpp>
+
+#include "probeplace/core/encodings.hpp"
+#include "probeplace/core/error.hpp"
 
 namespace probeplace {
 
@@ -20,6 +24,23 @@ inline int coefficient_count(const std::string& encoding) {
     if (encoding == "sh3") return 9;
     if (encoding == "ambient_cube") return 6;
     return 0;
+}
+
+/// The type tag with_encoding passes: `typename decltype(tag)::type` is the encoding.
+template <class E>
+struct EncodingTag {
+    using type = E;
+};
+
+/// Calls f(EncodingTag<E>{}) for the encoding E named `name` (SH2, SH3 or AmbientCube), the
+/// one place where a run-time encoding name becomes a type. Throws InputError naming `name`
+/// when it is none of them.
+template <class F>
+decltype(auto) with_encoding(const std::string& name, F&& f) {
+    if (name == SH2::kName) return f(EncodingTag<SH2>{});
+    if (name == SH3::kName) return f(EncodingTag<SH3>{});
+    if (name == AmbientCube::kName) return f(EncodingTag<AmbientCube>{});
+    throw InputError("unknown encoding \"" + name + "\" (expected sh2, sh3 or ambient_cube)");
 }
 
 /// A probe set in memory; arrays are flat, floats.
