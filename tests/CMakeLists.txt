@@ -63,6 +63,12 @@ add_test(NAME core_headers_are_glm_only
   COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER} -DSOURCE=${CMAKE_CURRENT_SOURCE_DIR}/core_only.cpp
           -DINCLUDE=${PROJECT_SOURCE_DIR}/include -P ${CMAKE_CURRENT_SOURCE_DIR}/check_core_only.cmake)
 set_tests_properties(core_headers_are_glm_only PROPERTIES LABELS core)
+# What runtime.hpp says an engine copies: it and core/geometry.hpp, with GLM.
+add_test(NAME runtime_header_needs_geometry_only
+  COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER} -DSOURCE=${CMAKE_CURRENT_SOURCE_DIR}/runtime_only.cpp
+          -DINCLUDE=${PROJECT_SOURCE_DIR}/include "-DPROBEPLACE_ALLOWED=runtime\\.hpp|core/geometry\\.hpp"
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/check_core_only.cmake)
+set_tests_properties(runtime_header_needs_geometry_only PROPERTIES LABELS core)
 
 # A consumer project builds against the installed package.
 add_test(NAME consumer_against_installed_package

@@ -8,7 +8,10 @@
 
 using namespace probeplace;
 
-TEST(Runtime, ReproducesTheLibraryInsideAndOutsideTheHull) {
+namespace {
+/// The library's interpolation of random SH2 probes at points inside and outside their hull,
+/// and the runtime's lookup of the exported set with the given walk limit (0: the default).
+void runtime_reproduces_the_library(std::size_t walk_limit) {
     std::mt19937 rng(21);
     std::uniform_real_distribution<float> u(0, 1);
     std::vector<glm::vec3> probes(300);
@@ -29,7 +32,8 @@ TEST(Runtime, ReproducesTheLibraryInsideAndOutsideTheHull) {
     std::vector<float> flat;
     for (const auto& c : coefficients)
         for (const auto& v : c) { flat.push_back(v.x); flat.push_back(v.y); flat.push_back(v.z); }
-    runtime::ProbeVolume volume(probes, library.triangulation().tetrahedra(), flat, 12);
+    runtime::ProbeVolume volume(probes, library.tetrahedra(), flat, 12);
+    if (walk_limit > 0) volume.set_walk_limit(walk_limit);
     std::uint32_t hint = runtime::kNoTet;
     int outside = 0;
     for (std::size_t e = 0; e < points.size(); ++e) {
@@ -43,3 +47,11 @@ TEST(Runtime, ReproducesTheLibraryInsideAndOutsideTheHull) {
     }
     EXPECT_GT(outside, 200);  // both regimes exercised
 }
+}  // namespace
+
+TEST(Runtime, ReproducesTheLibraryInsideAndOutsideTheHull) { runtime_reproduces_the_library(0); }
+
+// A walk cut off after one step (most queries: the hint is the previous point's tetrahedron,
+// far away) must not clamp a point inside the hull: it scans, and the weights are still the
+// library's.
+TEST(Runtime, AWalkCutOffByItsLimitScansInsteadOfClamping) { runtime_reproduces_the_library(1); }

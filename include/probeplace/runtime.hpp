@@ -1,8 +1,9 @@
 /// @file
 /// @brief What an engine includes at run time: a probe volume exported by probeplace
 /// (positions, tetrahedra, coefficients), looked up by walking the tetrahedra from the previous
-/// query's tetrahedron (temporal coherence, as in Unity; Cupisz 2012). GLM and the standard
-/// library only; no other probeplace header is needed.
+/// query's tetrahedron (temporal coherence, as in Unity; Cupisz 2012). Needs GLM, the standard
+/// library and probeplace/core/geometry.hpp (standard library only; the nearest-point rule the
+/// library itself uses): an engine copies these two headers.
 ///
 /// - Construction builds face adjacency once (allocates). Queries never allocate and are
 ///   thread-safe for concurrent const use; each caller keeps its own hint.
@@ -10,6 +11,10 @@
 ///   point on the hull and takes that point's weights on the nearest hull triangle: the same
 ///   rule as the library (probeplace/core/delaunay.hpp). Outside queries scan the hull
 ///   triangles (O(hull size)).
+/// - A walk that has not arrived after walk_limit() steps (a very long way from the hint, or a
+///   cycle of the floating-point predicates on near-degenerate tetrahedra) scans every
+///   tetrahedron for the one that holds the point (O(tetrahedra)); only a point that none holds
+///   is clamped. So a point inside the hull never gets hull weights from a cut-off walk.
 /// - Predicates here are plain floating point: on a shared face or edge the weights agree with
 ///   the library's to rounding.
 #pragma once
@@ -85,6 +90,11 @@ public:
     }
 
     std::size_t probe_count() const { return positions_.size(); }
+    /// Steps a walk may take before locate() scans instead (default: 4 per tetrahedron, which
+    /// no walk on a Delaunay tetrahedralization needs). An engine with a per-query budget may
+    /// lower it: the result is the same, the worst case cheaper or dearer.
+    std::size_t walk_limit() const { return walk_limit_; }
+    void set_walk_limit(std::size_t steps) { walk_limit_ = steps; }
     std::size_t floats_per_probe() const { return stride_; }
     const std::vector<std::array<std::uint32_t, 4>>& tetrahedra() const { return tets_; }
 
@@ -92,8 +102,8 @@ public:
     /// kNoTet); updated to this query's tetrahedron.
     Weights locate(const glm::vec3& p, std::uint32_t& hint) const {
         std::uint32_t t = hint < tets_.size() ? hint : 0;
-        const std::size_t limit = 4 * tets_.size() + 16;
-        for (std::size_t step = 0; step < limit; ++step) {
+        for (std::size_t step = 0;; ++step) {
+            if (step == walk_limit_) return scan(p, hint);
             int exit = -1;
             double worst = 0.0;
             for (int i = 0; i < 4; ++i) {
@@ -150,6 +160,22 @@ private:
         }
         return w;
     }
+    /// Every tetrahedron's orientation tests at p, as the walk makes them: the first one with
+    /// p on no face's outer side holds it; none: p is outside, and is clamped.
+    Weights scan(const glm::vec3& p, std::uint32_t& hint) const {
+        for (std::uint32_t t = 0; t < tets_.size(); ++t) {
+            bool inside = true;
+            for (int i = 0; i < 4 && inside; ++i) {
+                const auto f = face(t, i);
+                inside = orient(positions_[f[0]], positions_[f[1]], positions_[f[2]], p) >= 0.0;
+            }
+            if (inside) {
+                hint = t;
+                return barycentric(t, p);
+            }
+        }
+        return clamp(p, hint);
+    }
     Weights clamp(const glm::vec3& p, std::uint32_t& hint) const {
         double best = INFINITY;
         Weights result;
@@ -184,6 +210,7 @@ private:
     std::vector<std::uint32_t> hull_;
     std::vector<float> coefficients_;
     std::size_t stride_;
+    std::size_t walk_limit_ = 4 * tets_.size() + 16;
 };
 
 }  // namespace runtime
