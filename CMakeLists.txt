@@ -13,13 +13,11 @@ option(PROBEPLACE_BUILD_BENCHMARKS "Build the probeplace benchmarks" ${PROBEPLAC
 option(PROBEPLACE_WERROR "Treat warnings as errors in probeplace's own targets" OFF)
 option(PROBEPLACE_SANITIZE "Build probeplace's own targets with ASan and UBSan" OFF)
 # The tool, tests and benchmarks are compiled for the building machine's CPU (AVX2 and FMA where
-# it has them; the README gives the gain). OFF for binaries that must run on other x86-64
-# machines. Either way every own target is compiled with -ffp-contract=off: no multiply and add
-# is fused into one rounding, so a native build gives the same bits as a portable one, and two
-# instantiations of the same arithmetic the same bits as each other. With GCC's default fusing,
-# KNearestConnectivity<8> at k = 4 and KNearestConnectivity<4> interpolated differently in the
-# last bit (test_knn checks they agree), and the 10^4-probe scale case removed its probes in
-# another order.
+# it has them). OFF for binaries that must run on other x86-64 machines. Either way every own
+# target is compiled with -ffp-contract=off: no multiply and add is fused into one rounding, so
+# a native build gives the same bits as a portable one, and two instantiations of the same
+# arithmetic (KNearestConnectivity<8> at k = 4 and KNearestConnectivity<4>) the same bits as
+# each other. docs/building.md gives the reasoning.
 option(PROBEPLACE_NATIVE "Compile probeplace's own targets with -march=native" ON)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
