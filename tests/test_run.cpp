@@ -185,7 +185,7 @@ TEST(Run, BadInputFailsClearlyAndWritesNothing) {
         {root() + "/absent.json", "absent.json: cannot open"},
         {root() + "/typo.json", "/lihgts: unknown key"},
         {root() + "/badmesh.json", "broken.obj:2"},
-        {root() + "/outside.json", "probe volume is empty"},
+        {root() + "/outside.json", "outside.json: /probe_volumes: no volume overlaps"},
         {"--builtin nowhere", "unknown built-in scene"},
     };
     for (std::size_t i = 0; i < cases.size(); ++i) {

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -36,6 +37,12 @@ struct Options {
     std::uint64_t seed = 1;
 };
 
+/// The most worker threads any command starts: far past any useful count, and well before a
+/// thread count that exhausts the process's memory for stacks.
+constexpr long long kMaxThreads = 256;
+/// The most EPs `synth` writes (its JSON holds about 60 bytes per point).
+constexpr long long kMaxSynthPoints = 10'000'000;
+
 /// A --threads value: 0 means every core (results are the same for any count).
 inline unsigned thread_count(unsigned requested) {
     return std::max(1u, requested ? requested : std::thread::hardware_concurrency());
@@ -61,12 +68,32 @@ inline std::size_t peak_memory_bytes() {
     return 0;
 }
 
+/// `count` comma-separated finite numbers, nothing else ("1,2,3"); errors name `option`.
+inline std::vector<double> comma_numbers(const std::string& text, std::size_t count, const std::string& option,
+                                         const char* form) {
+    std::vector<double> out;
+    const char* c = text.c_str();
+    while (true) {
+        char* end = nullptr;
+        const double v = std::strtod(c, &end);
+        if (end == c || !std::isfinite(v)) break;
+        out.push_back(v);
+        c = end;
+        if (*c != ',') break;
+        ++c;
+    }
+    if (*c != '\0' || out.size() != count)
+        throw pp::InputError(option + ": expected " + form + " (" + std::to_string(count) +
+                             " finite numbers separated by commas), got \"" + text + "\"");
+    return out;
+}
+
 inline pp::MetricSettings metric_settings(const Options& o) {
     pp::MetricSettings m;
     if (!o.weights.empty()) {
-        double w[3];
-        if (std::sscanf(o.weights.c_str(), "%lf,%lf,%lf", &w[0], &w[1], &w[2]) != 3)
-            throw pp::InputError("--weights: expected wY,wCo,wCg, got \"" + o.weights + "\"");
+        const std::vector<double> w = comma_numbers(o.weights, 3, "--weights", "wY,wCo,wCg");
+        if (!(w[0] >= 0 && w[1] >= 0 && w[2] >= 0 && w[0] + w[1] + w[2] > 0))
+            throw pp::InputError("--weights: expected weights >= 0 with a positive sum, got \"" + o.weights + "\"");
         m.weights = {w[0], w[1], w[2]};
     } else if (o.criterion == "luminance") {
         m.weights = pp::MetricWeights::luminance_preset();

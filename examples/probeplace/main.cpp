@@ -10,7 +10,9 @@
 
 #include <CLI/CLI.hpp>
 
+#include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -30,21 +32,21 @@ struct PointSet {
 };
 PointSet read_points(const std::string& path, const std::string& encoding) {
     const std::string text = pp::read_file(path);
-    json j;
-    try { j = json::parse(text); } catch (const json::exception& e) {
-        throw pp::InputError(path + ": not valid JSON: " + e.what());
-    }
     pp::detail::JsonReader r{path};
-    if (!j.is_object()) r.fail("", "expected a JSON object");
-    if (j.value("format", "") == std::string(pp::kProbeSetFormat)) {  // a probe set's EPs
+    json j = r.parse(text);
+    if (!j.is_object()) r.fail("", "expected a JSON object, got " + r.show(j));
+    if (!j.contains("format") || !j["format"].is_string())
+        r.fail("/format", "expected \"probeplace/points@1\" or \"probeplace/probes@1\", got " +
+                              (j.contains("format") ? r.show(j["format"]) : std::string("nothing")));
+    if (j["format"] == pp::kProbeSetFormat) {  // a probe set's EPs
         const pp::ProbeSet s = pp::parse_probe_set(text, path);
         if (s.evaluation_points.empty()) r.fail("/evaluation_points", "missing or empty");
         if (!s.reference.empty() && s.encoding != encoding)
             r.fail("/encoding", "is \"" + s.encoding + "\" but the probes are \"" + encoding + "\"");
         return {s.evaluation_points, s.reference};
     }
-    if (j.value("format", "") != "probeplace/points@1")
-        r.fail("/format", "expected \"probeplace/points@1\" or \"probeplace/probes@1\"");
+    if (j["format"] != "probeplace/points@1")
+        r.fail("/format", "expected \"probeplace/points@1\" or \"probeplace/probes@1\", got " + r.show(j["format"]));
     for (auto it = j.begin(); it != j.end(); ++it)
         if (it.key() != "format" && it.key() != "points" && it.key() != "reference" && it.key() != "encoding")
             r.fail("/" + it.key(), "unknown key \"" + it.key() + "\"");
@@ -52,7 +54,7 @@ PointSet read_points(const std::string& path, const std::string& encoding) {
     if (!j.contains("points")) r.fail("/points", "missing");
     p.points = r.points(j["points"], "/points");
     if (j.contains("reference")) {
-        if (j.value("encoding", "") != encoding)
+        if (!j.contains("encoding") || j["encoding"] != encoding)
             r.fail("/encoding", "must be \"" + encoding + "\" when a reference is given");
         p.reference = r.rows(j["reference"], "/reference", p.points.size(),
                              static_cast<std::size_t>(3 * pp::coefficient_count(encoding)), "points", encoding);
@@ -60,7 +62,7 @@ PointSet read_points(const std::string& path, const std::string& encoding) {
     return p;
 }
 
-int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
+int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds, pp::OutputFiles& files) {
     pp::SimplifyRequest q;
     q.source = o.input;
     q.metric = metric_settings(o);
@@ -90,11 +92,11 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
                            {"finish", r.finish_seconds}};
     report["peak_memory_bytes"] = peak_memory_bytes();
 
-    // Serialise everything first, then write: a failure cannot leave one file without the other.
-    const std::string report_text = report.dump(2) + "\n";
-    if (is_vdb(o.output)) pp::write_probe_set_vdb(o.output, r.kept);
-    else pp::write_file_atomically(o.output, pp::probe_set_json(r.kept).dump() + "\n");
-    if (!o.report.empty()) pp::write_file_atomically(o.report, report_text);
+    // Both files to their temporaries, then both renamed: never one without the other.
+    if (is_vdb(o.output)) files.stage(o.output, [&](const std::string& t) { pp::write_probe_set_vdb(t, r.kept); });
+    else files.stage(o.output, pp::probe_set_json(r.kept).dump() + "\n");
+    if (!o.report.empty()) files.stage(o.report, report.dump(2) + "\n");
+    files.commit();
     std::printf("probeplace simplify: %zu -> %zu probes, error %f%% on %zu EPs, stop: %s, %f s\n", in.positions.size(),
                 r.kept_ids.size(), r.error_percent, in.evaluation_points.size(), pp::to_string(r.record.stop),
                 r.simplify_seconds);
@@ -104,7 +106,7 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds) {
 /// Values at points: the interpolated coefficients, and radiance and irradiance in each of the
 /// metric's directions, or once as the sphere mean in average mode.
 template <class E, class C>
-int evaluate(const Options& o, const pp::ProbeSet& in) {
+int evaluate(const Options& o, const pp::ProbeSet& in, pp::OutputFiles& files) {
     const auto probes = unflatten<E>(in.coefficients);
     const PointSet points = read_points(o.points, in.encoding);
     std::vector<std::uint32_t> all(in.positions.size());
@@ -140,7 +142,8 @@ int evaluate(const Options& o, const pp::ProbeSet& in) {
     j["coefficients"] = coeffs;
     j["irradiance"] = irr;
     j["radiance"] = rad;
-    pp::write_file_atomically(o.output, j.dump() + "\n");
+    files.stage(o.output, j.dump() + "\n");
+    files.commit();
     std::printf("probeplace evaluate: %zu points, %s -> %s\n", points.points.size(),
                 average ? "sphere means" : (std::to_string(dirs.size()) + " directions").c_str(), o.output.c_str());
     return 0;
@@ -177,14 +180,21 @@ int run_on_probes(const std::string& command, const Options& o) {
         throw pp::InputError("--strategy: expected queue or exhaustive, got \"" + o.strategy + "\"");
     if (o.mode != "eager" && o.mode != "lazy")
         throw pp::InputError("--mode: expected eager or lazy, got \"" + o.mode + "\"");
+    // The outputs are declared before any work: none may be an input, a folder or another output.
+    std::vector<std::string> inputs{o.input};
+    for (const std::string* input : {&o.validation, &o.points, &o.reference})
+        if (!input->empty()) inputs.push_back(*input);
+    pp::OutputFiles files(inputs);
+    if (command != "error") files.declare(o.output, "-o");
+    if (command == "simplify" && !o.report.empty()) files.declare(o.report, "--report");
     const pp::ProbeSet in = read_probes(o.input);
     const double read_seconds = seconds_since(t0);
-    if (command == "simplify") return simplify(o, in, read_seconds);
+    if (command == "simplify") return simplify(o, in, read_seconds, files);
     return pp::with_encoding(in.encoding, [&](auto encoding) {
         return pp::with_connectivity(pp::ConnectivityChoice::parse(o.connectivity, "--connectivity"), [&](auto connectivity) {
             using E = typename decltype(encoding)::type;
             using C = typename decltype(connectivity)::type;
-            return command == "evaluate" ? evaluate<E, C>(o, in) : error<E, C>(o, in);
+            return command == "evaluate" ? evaluate<E, C>(o, in, files) : error<E, C>(o, in);
         });
     });
 }
@@ -198,9 +208,18 @@ void synth_coefficients(const std::vector<glm::vec3>& positions, const glm::dvec
 }
 
 int synth(const Options& o) {
+    pp::OutputFiles files;
+    files.declare(o.output, "-o");
+    const std::vector<double> g = comma_numbers(o.grid, 3, "--grid", "NX,NY,NZ");
     int n[3];
-    if (std::sscanf(o.grid.c_str(), "%d,%d,%d", &n[0], &n[1], &n[2]) != 3 || n[0] < 2 || n[1] < 2 || n[2] < 2)
-        throw pp::InputError("--grid: expected NX,NY,NZ with each >= 2, got \"" + o.grid + "\"");
+    for (int k = 0; k < 3; ++k) {
+        if (!(g[k] >= 2 && g[k] <= 10000 && g[k] == std::floor(g[k])))
+            throw pp::InputError("--grid: expected NX,NY,NZ, integers in 2..10000, got \"" + o.grid + "\"");
+        n[k] = static_cast<int>(g[k]);
+    }
+    if (double(n[0]) * n[1] * n[2] > double(kMaxSynthPoints))
+        throw pp::InputError("--grid: " + o.grid + " is " + std::to_string(static_cast<long long>(n[0]) * n[1] * n[2]) +
+                             " probes; synth writes at most " + std::to_string(kMaxSynthPoints));
     if (pp::coefficient_count(o.encoding) == 0)
         throw pp::InputError("--encoding: expected sh2, sh3 or ambient_cube, got \"" + o.encoding + "\"");
     const glm::dvec3 size(1.0);
@@ -220,12 +239,50 @@ int synth(const Options& o) {
     pp::with_encoding(o.encoding, [&](auto encoding) {
         synth_coefficients<typename decltype(encoding)::type>(s.positions, size, s.coefficients);
     });
-    if (is_vdb(o.output)) pp::write_probe_set_vdb(o.output, s);
-    else pp::write_probe_set(o.output, s);
+    if (is_vdb(o.output)) files.stage(o.output, [&](const std::string& t) { pp::write_probe_set_vdb(t, s); });
+    else files.stage(o.output, pp::probe_set_json(s).dump() + "\n");
+    files.commit();
     std::printf("probeplace synth: %zu probes (%dx%dx%d grid) and %zu EPs of the synthetic room, %s -> %s\n",
                 s.positions.size(), n[0], n[1], n[2], s.evaluation_points.size(), o.encoding.c_str(), o.output.c_str());
     return 0;
 }
+
+/// A number option's check, run on its text before conversion: finite, and in [lo, hi] (or
+/// (lo, hi] with `open_low`). CLI::Range lets NaN through, and an unsigned option would wrap a
+/// negative value; the option's name comes first in CLI11's message.
+CLI::Validator number_in(double lo, double hi, bool open_low = false) {
+    const auto shown = [](double v) {
+        char text[32];
+        std::snprintf(text, sizeof text, "%g", v);
+        return std::string(text);
+    };
+    const std::string range = std::string(open_low ? "(" : "[") + shown(lo) + ", " + shown(hi) + "]";
+    return CLI::Validator(
+        [=](std::string& text) -> std::string {
+            char* end = nullptr;
+            const double v = std::strtod(text.c_str(), &end);
+            if (text.empty() || *end != '\0' || !std::isfinite(v)) return "expected a finite number, got \"" + text + "\"";
+            if (v < lo || v > hi || (open_low && v == lo)) return "expected a number in " + range + ", got " + text;
+            return {};
+        },
+        "NUMBER in " + range);
+}
+/// An integer option's check, likewise: digits only (an optional sign), in [lo, hi].
+CLI::Validator integer_in(long long lo, long long hi) {
+    const std::string range = "[" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+    return CLI::Validator(
+        [=](std::string& text) -> std::string {
+            char* end = nullptr;
+            errno = 0;
+            const long long v = std::strtoll(text.c_str(), &end, 10);
+            if (text.empty() || *end != '\0' || errno == ERANGE) return "expected an integer, got \"" + text + "\"";
+            if (v < lo || v > hi) return "expected an integer in " + range + ", got " + text;
+            return {};
+        },
+        "INT in " + range);
+}
+constexpr long long kMaxCount = 4'000'000'000LL;  // probe and point indices are 32-bit
+constexpr double kHuge = 1e30;
 
 /// The metric's options. Without `weighted` (evaluate, which writes radiance and irradiance
 /// unweighted), --criterion, --weights and --quantity are accepted by the parser only to be
@@ -260,6 +317,7 @@ void refuse_unused(const std::string& context, const std::vector<CLI::Option*>& 
 }  // namespace
 
 int main(int argc, char** argv) {
+    pp::install_output_signal_handlers();
     CLI::App app{"probeplace: turns a dense baked light-probe set into the smallest set that keeps the lighting"};
     app.require_subcommand(1);
     Options o;
@@ -268,13 +326,13 @@ int main(int argc, char** argv) {
     simplify_cmd->add_option("-o,--output", o.output, "simplified probe set (.json or .vdb)")->required();
     simplify_cmd->add_option("--report", o.report, "report file (probeplace/report@1)");
     add_metric_options(simplify_cmd, o);
-    auto* count = simplify_cmd->add_option("--target-count", o.target_count, "stop when this many probes remain");
-    simplify_cmd->add_option("--target-fraction", o.target_fraction, "stop at this fraction of the input")->excludes(count);
-    simplify_cmd->add_option("--tolerance", o.tolerance, "maximum error in percent (negative: none)")->capture_default_str();
+    auto* count = simplify_cmd->add_option("--target-count", o.target_count, "stop when this many probes remain")->check(integer_in(1, kMaxCount));
+    simplify_cmd->add_option("--target-fraction", o.target_fraction, "stop at this fraction of the input")->excludes(count)->check(number_in(0, 1, true));
+    simplify_cmd->add_option("--tolerance", o.tolerance, "maximum error in percent (negative: none)")->capture_default_str()->check(number_in(-kHuge, kHuge));
     simplify_cmd->add_option("--strategy", o.strategy, "queue or exhaustive")->capture_default_str();
     CLI::Option* mode = simplify_cmd->add_option("--mode", o.mode, "eager or lazy (queue strategy)")->capture_default_str();
     CLI::Option* threads = simplify_cmd->add_option("--threads", o.threads, "worker threads (0: all cores; queue strategy)")
-                               ->capture_default_str()->check(CLI::Range(0u, 256u));
+                               ->capture_default_str()->check(integer_in(0, kMaxThreads));
     simplify_cmd->add_option("--validation", o.validation, "validation EPs (probeplace/points@1 or a probe set's EPs)");
 
     auto* evaluate_cmd = app.add_subcommand("evaluate", "interpolate a probe set at points");
@@ -291,7 +349,7 @@ int main(int argc, char** argv) {
     auto* synth_cmd = app.add_subcommand("synth", "write a dense probe set of the analytic synthetic room");
     synth_cmd->add_option("-o,--output", o.output, "output probe set")->required();
     synth_cmd->add_option("--grid", o.grid, "probe grid NX,NY,NZ")->capture_default_str();
-    synth_cmd->add_option("--points", o.point_count, "number of EPs")->capture_default_str();
+    synth_cmd->add_option("--points", o.point_count, "number of EPs")->capture_default_str()->check(integer_in(0, kMaxSynthPoints));
     synth_cmd->add_option("--encoding", o.encoding, "sh2, sh3 or ambient_cube")->capture_default_str();
     synth_cmd->add_option("--seed", o.seed, "EP seed")->capture_default_str();
 
@@ -302,31 +360,33 @@ int main(int argc, char** argv) {
     run_cmd->add_option("--out", r.out, "output folder")->required();
     run_cmd->add_option("--placement", r.placement, "dense placement: grid, jittered, poisson or user")->capture_default_str();
     run_cmd->add_option("--positions", r.positions_file, "user placement: positions file (JSON or x y z lines)");
-    run_cmd->add_option("--spacing", r.spacing, "probe spacing (Poisson: minimum distance); default: ~1000 probes");
-    run_cmd->add_option("--surface-distance", r.surface_distance, "minimum probe distance to surfaces; default spacing/4");
+    run_cmd->add_option("--spacing", r.spacing, "probe spacing (Poisson: minimum distance); default: ~1000 probes")->check(number_in(0, kHuge, true));
+    run_cmd->add_option("--surface-distance", r.surface_distance, "minimum probe distance to surfaces; default spacing/4")->check(number_in(0, kHuge, true));
     run_cmd->add_flag("--offset-probes", r.offset_probes, "move probes that are too close to surfaces instead of dropping them");
     run_cmd->add_flag("--virtual-offset", r.virtual_offset, "move probes found inside geometry out through the back faces");
     run_cmd->add_option("--ep-source", r.ep_source, "where EPs go: free or walkable")->capture_default_str();
     run_cmd->add_option("--walkable-band", r.walkable_band, "LO,HI above floors for --ep-source walkable");
-    run_cmd->add_option("--eps", r.eps, "evaluation points")->capture_default_str();
-    run_cmd->add_option("--validation-eps", r.validation_eps, "validation EPs (measured, never optimised)")->capture_default_str();
+    run_cmd->add_option("--eps", r.eps, "evaluation points")->capture_default_str()->check(integer_in(1, kMaxCount));
+    run_cmd->add_option("--validation-eps", r.validation_eps, "validation EPs (measured, never optimised)")->capture_default_str()->check(integer_in(1, kMaxCount));
     run_cmd->add_option("--encoding", r.encoding, "sh2, sh3 or ambient_cube")->capture_default_str();
     run_cmd->add_option("--connectivity", r.connectivity, "delaunay or knn:K (K in 1..8)")->capture_default_str();
     run_cmd->add_option("--criterion", r.criterion, "luminance or chrominance")->capture_default_str();
-    auto* run_count = run_cmd->add_option("--target-count", r.target_count, "stop when this many probes remain");
-    run_cmd->add_option("--target-fraction", r.target_fraction, "stop at this fraction of the dense set")->excludes(run_count);
-    run_cmd->add_option("--tolerance", r.tolerance, "maximum error in percent (negative: none)")->capture_default_str();
+    auto* run_count = run_cmd->add_option("--target-count", r.target_count, "stop when this many probes remain")->check(integer_in(1, kMaxCount));
+    run_cmd->add_option("--target-fraction", r.target_fraction, "stop at this fraction of the dense set")->excludes(run_count)->check(number_in(0, 1, true));
+    run_cmd->add_option("--tolerance", r.tolerance, "maximum error in percent (negative: none)")->capture_default_str()->check(number_in(-kHuge, kHuge));
     run_cmd->add_option("--reference", r.reference, "dense or ground-truth")->capture_default_str();
     run_cmd->add_option("--bake-quality", r.quality, "draft (4096 paths), default (the scene's, 32768), high (131072)")->capture_default_str();
-    run_cmd->add_option("--samples", r.samples, "paths per probe (overrides --bake-quality)");
-    run_cmd->add_option("--bounces", r.bounces, "bounces (overrides the scene's)");
+    run_cmd->add_option("--samples", r.samples, "paths per probe (overrides --bake-quality)")->check(integer_in(1, 1 << 30));
+    run_cmd->add_option("--bounces", r.bounces, "bounces (overrides the scene's)")->check(integer_in(0, 64));
     run_cmd->add_option("--seed", r.seed, "seed of placement, EPs and bake")->capture_default_str();
-    run_cmd->add_option("--threads", r.threads, "threads (0: all cores)")->capture_default_str();
+    run_cmd->add_option("--threads", r.threads, "threads (0: all cores)")->capture_default_str()->check(integer_in(0, kMaxThreads));
 
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
-        return app.exit(e);
+        // --help prints and exits 0; every other parse error is a usage error: exit 2.
+        const int code = app.exit(e);
+        return code == 0 ? 0 : 2;
     }
     try {
         if (run_cmd->parsed()) return run_pipeline(r);

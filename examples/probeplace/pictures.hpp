@@ -70,14 +70,15 @@ struct Image {
         return stb_easy_font_width(copy.data()) * scale;
     }
     /// PNG bytes through stb_image_write, then an atomic write.
-    void write_png(const std::string& path) const {
+    /// The image as PNG bytes.
+    std::string png() const {
         std::string bytes;
         const auto sink = [](void* context, void* data, int size) {
             static_cast<std::string*>(context)->append(static_cast<const char*>(data), static_cast<std::size_t>(size));
         };
         if (!stbi_write_png_to_func(sink, &bytes, width, height, 3, rgb.data(), width * 3))
-            throw probeplace::FileError(path + ": PNG encoding failed");
-        probeplace::write_file_atomically(path, bytes);
+            throw probeplace::Error("PNG encoding failed");
+        return bytes;
     }
 };
 

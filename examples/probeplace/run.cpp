@@ -7,8 +7,6 @@
 #include "pictures.hpp"
 #include "setup.hpp"
 
-#include <atomic>
-#include <csignal>
 #include <map>
 #include <random>
 #include <sstream>
@@ -16,6 +14,10 @@
 
 namespace probeplace_cli {
 namespace {
+
+/// What probeplace run writes into its folder.
+constexpr const char* kRunOutputs[] = {"dense.vdb", "probes.json", "probes.vdb", "probes.ply", "report.json",
+                                       "error_curve.png", "views.png", "slices.png", "summary.txt"};
 
 /// Per-probe display colour: irradiance facing up, tonemapped with the set's exposure.
 template <class E>
@@ -37,7 +39,7 @@ float exposure_of(const std::vector<typename E::Coefficients>& probes) {
     return lum[lum.size() / 2] > 0.0f ? 1.0f / lum[lum.size() / 2] : 1.0f;
 }
 
-void draw_error_curve(const pp::RemovalRecord& record, std::size_t dense_count, double tolerance, const std::string& path) {
+std::string draw_error_curve(const pp::RemovalRecord& record, std::size_t dense_count, double tolerance) {
     pictures::Image image(900, 560);
     double top = std::max(tolerance > 0 ? tolerance * 1.2 : 1.0, record.initial_error);
     for (double e : record.error_after) top = std::max(top, e);
@@ -57,13 +59,13 @@ void draw_error_curve(const pp::RemovalRecord& record, std::size_t dense_count, 
         image.text(plot.px(plot.x0) + 8, plot.py(tolerance) - 18, "tolerance " + pictures::format_number(tolerance) + "%",
                    {0.85f, 0.1f, 0.1f});
     }
-    image.write_png(path);
+    return image.png();
 }
 
 /// Top (x-z) and side (x-y) orthographic views: scene edges, dense probes grey, kept probes as
 /// discs in their irradiance colour.
-void draw_views(const pp::Scene& scene, const std::vector<glm::vec3>& dense, const std::vector<glm::vec3>& kept,
-                const std::vector<pictures::Colour>& colours, const std::string& path) {
+std::string draw_views(const pp::Scene& scene, const std::vector<glm::vec3>& dense, const std::vector<glm::vec3>& kept,
+                       const std::vector<pictures::Colour>& colours) {
     const int panel = 560, gap = 20, header = 40;
     pictures::Image image(2 * panel + 3 * gap, panel + header + gap, pictures::Colour(0.97f));
     pp::Box b = scene.bounds();
@@ -105,15 +107,15 @@ void draw_views(const pp::Scene& scene, const std::vector<glm::vec3>& dense, con
             image.disc(x, y, 3.8, colours[i]);
         }
     }
-    image.write_png(path);
+    return image.png();
 }
 
 /// A horizontal slice through the probe volume at mid-height: dense irradiance, simplified
 /// irradiance (facing up) and the metric's per-point error between them.
 template <class E, class C>
-void draw_slices(const Setup& s, const std::vector<std::uint32_t>& all, const std::vector<std::uint32_t>& kept,
-                 const std::vector<typename E::Coefficients>& probes, double lattice, int neighbours, const pp::MetricSettings& ms,
-                 float exposure, const std::string& path) {
+std::string draw_slices(const Setup& s, const std::vector<std::uint32_t>& all, const std::vector<std::uint32_t>& kept,
+                        const std::vector<typename E::Coefficients>& probes, double lattice, int neighbours,
+                        const pp::MetricSettings& ms, float exposure) {
     pp::PlacementBox b = s.volumes[0];
     for (const auto& v : s.volumes) {
         b.min = glm::min(b.min, v.min);
@@ -159,7 +161,7 @@ void draw_slices(const Setup& s, const std::vector<std::uint32_t>& all, const st
     const std::string top = pictures::format_number(worst);
     image.text(ox + pw - pictures::Image::text_width(top), header + ph + 26, top, pictures::Colour(0.1f));
     image.text(gap, header + ph + 26, "slice y = " + pictures::format_number(y), pictures::Colour(0.1f));
-    image.write_png(path);
+    return image.png();
 }
 
 std::string ply_text(const std::vector<glm::vec3>& p, const std::vector<pictures::Colour>& c) {
@@ -175,7 +177,7 @@ std::string ply_text(const std::vector<glm::vec3>& p, const std::vector<pictures
 }
 
 template <class E, class C>
-int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
+int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles& files) {
     const std::size_t n = s.dense.positions.size();
     stages.begin("simplify");
     pp::SimplifyRequest q;
@@ -191,7 +193,6 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
     q.keep_evaluation_points = false;  // they are in dense.vdb
     q.validation = pp::ValidationPoints{s.validation, {}, "the validation EPs"};
     const pp::SimplifyResult r = pp::simplify_probe_set(s.dense, q);
-    check_interrupt();
     const std::vector<std::uint32_t>& kept = r.kept_ids;
     const pp::ProbeSet& out = r.kept;
     stages.end();
@@ -225,12 +226,9 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
     stages.end();
 
     stages.begin("pictures");
-    const std::string dir = o.out + "/";
-    // Pictures and text are rendered to memory-backed files only at the very end: render first.
-    const std::string tmp_suffix = ".part";
-    draw_error_curve(record, n, o.tolerance, dir + "error_curve.png" + tmp_suffix);
-    draw_views(s.scene, s.dense.positions, out.positions, colours, dir + "views.png" + tmp_suffix);
-    draw_slices<E, C>(s, all, kept, probes, r.lattice, neighbours, ms, exposure, dir + "slices.png" + tmp_suffix);
+    const std::string error_curve_png = draw_error_curve(record, n, o.tolerance);
+    const std::string views_png = draw_views(s.scene, s.dense.positions, out.positions, colours);
+    const std::string slices_png = draw_slices<E, C>(s, all, kept, probes, r.lattice, neighbours, ms, exposure);
     stages.end();
 
     json report = simplification_report(r, q, n, s.dense.evaluation_points.size(), s.validation.size());
@@ -273,54 +271,42 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages) {
                   [&] { double t = 0; for (auto& item : stages.timings.items()) t += item.value().template get<double>(); return t; }());
     summary += line;
 
-    check_interrupt();
-    // Write: every file atomically; the pictures were rendered to .part files, renamed last.
-    pp::ProbeSet dense_out = s.dense;
-    pp::write_probe_set_vdb(dir + "dense.vdb", dense_out);
-    pp::write_file_atomically(dir + "probes.json", pp::probe_set_json(out).dump() + "\n");
-    pp::write_probe_set_vdb(dir + "probes.vdb", out);
-    pp::write_file_atomically(dir + "probes.ply", ply_text(out.positions, colours));
-    pp::write_file_atomically(dir + "report.json", report.dump(2) + "\n");
-    for (const char* png : {"error_curve.png", "views.png", "slices.png"})
-        if (std::rename((dir + png + tmp_suffix).c_str(), (dir + png).c_str()) != 0)
-            throw pp::FileError(dir + png + ": cannot replace the file");
-    pp::write_file_atomically(dir + "summary.txt", summary);
+    // Every file to its temporary, then all renamed into place together (OutputFiles).
+    const std::string dir = o.out + "/";
+    files.stage(dir + "dense.vdb", [&](const std::string& t) { pp::write_probe_set_vdb(t, s.dense); });
+    files.stage(dir + "probes.json", pp::probe_set_json(out).dump() + "\n");
+    files.stage(dir + "probes.vdb", [&](const std::string& t) { pp::write_probe_set_vdb(t, out); });
+    files.stage(dir + "probes.ply", ply_text(out.positions, colours));
+    files.stage(dir + "report.json", report.dump(2) + "\n");
+    files.stage(dir + "error_curve.png", error_curve_png);
+    files.stage(dir + "views.png", views_png);
+    files.stage(dir + "slices.png", slices_png);
+    files.stage(dir + "summary.txt", summary);
+    files.commit();
     std::fputs(summary.c_str(), stdout);
     return 0;
 }
 
 int pipeline(const RunOptions& o) {
+    // The outputs are declared before any work: none may be an input, a folder or another output.
+    std::vector<std::string> inputs;
+    for (const std::string* input : {&o.scene_file, &o.positions_file})
+        if (!input->empty()) inputs.push_back(*input);
+    pp::OutputFiles files(inputs);
+    for (const char* name : kRunOutputs) files.declare(o.out + "/" + name, "--out");
     StageReporter stages;
     Setup s = prepare(o, stages);
     return pp::with_encoding(o.encoding, [&](auto encoding) {
         using E = typename decltype(encoding)::type;
         bake_setup<E>(o, s, stages);
         return pp::with_connectivity(pp::ConnectivityChoice::parse(o.connectivity, "--connectivity"), [&](auto connectivity) {
-            return finish<E, typename decltype(connectivity)::type>(o, s, stages);
+            return finish<E, typename decltype(connectivity)::type>(o, s, stages, files);
         });
     });
 }
 
 }  // namespace
 
-int run_pipeline(const RunOptions& options) {
-    struct sigaction action {};
-    action.sa_handler = on_interrupt;
-    sigemptyset(&action.sa_mask);
-    sigaction(SIGINT, &action, nullptr);
-    try {
-        return pipeline(options);
-    } catch (const pp::Cancelled&) {
-        // Remove the rendered pictures that were not yet renamed into place.
-        for (const char* png : {"error_curve.png", "views.png", "slices.png"})
-            std::remove((options.out + "/" + png + ".part").c_str());
-        std::fprintf(stderr, "probeplace run: interrupted; no output was written\n");
-        return 130;
-    } catch (...) {
-        for (const char* png : {"error_curve.png", "views.png", "slices.png"})
-            std::remove((options.out + "/" + png + ".part").c_str());
-        throw;
-    }
-}
+int run_pipeline(const RunOptions& options) { return pipeline(options); }
 
 }  // namespace probeplace_cli

@@ -17,13 +17,6 @@
 
 namespace probeplace_cli {
 
-inline std::atomic<bool> g_interrupted{false};
-inline void on_interrupt(int) { g_interrupted = true; }
-
-inline void check_interrupt() {
-    if (g_interrupted) throw pp::Cancelled();
-}
-
 /// Stage lines, and a progress bar with rate and ETA when stderr is a terminal.
 class StageReporter {
 public:
@@ -34,9 +27,8 @@ public:
         last_ = {};
         std::fprintf(stderr, "probeplace run: %s...\n", name.c_str());
     }
-    /// Returns false once Ctrl-C was pressed (long stages then stop).
+    /// Always true: SIGINT and SIGTERM end the process (see install_output_signal_handlers).
     bool progress(std::size_t done, std::size_t total) {
-        if (g_interrupted) return false;
         if (!tty_ || total == 0) return true;
         const auto now = std::chrono::steady_clock::now();
         if (done < total && now - last_ < std::chrono::milliseconds(200)) return true;
@@ -88,6 +80,20 @@ struct Setup {
 };
 
 
+/// --walkable-band as LO,HI with 0 <= LO < HI.
+inline std::vector<double> walkable_band(const RunOptions& o) {
+    const std::vector<double> band = comma_numbers(o.walkable_band, 2, "--walkable-band", "LO,HI");
+    if (!(band[0] >= 0 && band[1] > band[0]))
+        throw pp::InputError("--walkable-band: expected 0 <= LO < HI, got \"" + o.walkable_band + "\"");
+    return band;
+}
+
+inline std::string box_text(const pp::Box& b) {
+    char text[160];
+    std::snprintf(text, sizeof text, "%g,%g,%g .. %g,%g,%g", b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z);
+    return text;
+}
+
 /// Loads the scene, places and culls the dense probes, and scatters the EPs (not yet baked).
 /// `given` (may be null) replaces the scene file or built-in (benchmarks build scenes in code).
 inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene* given = nullptr) {
@@ -111,6 +117,7 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     if (!o.walkable_band.empty() && o.ep_source != "walkable")
         throw pp::InputError("--walkable-band: has no effect with --ep-source " + o.ep_source +
                              " (it is for --ep-source walkable)");
+    if (!o.walkable_band.empty()) walkable_band(o);
     run_metric(o);  // checks --criterion early
     neighbours_of(o.connectivity);  // and --connectivity, before hours of baking
     // The output folder must exist (or be creatable) and be writable before hours of baking.
@@ -141,7 +148,12 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
         s.warnings.push_back("no probe volume given: using the scene bounds inset by 2%");
     }
     s.volumes = pp::volumes_in_scene(s.scene.probe_volumes, s.scene.bounds(), s.warnings);
-    if (s.volumes.empty()) throw pp::InputError("the probe volume is empty (no volume overlaps the scene)");
+    const std::string scene_source = !o.scene_file.empty() ? o.scene_file
+                                     : given                ? s.scene.name
+                                                            : "--builtin " + o.builtin;
+    if (s.volumes.empty())
+        throw pp::InputError(scene_source + ": /probe_volumes: no volume overlaps the scene's bounds (" +
+                             box_text(s.scene.bounds()) + "); check the volumes and the meshes' transforms");
     for (const auto& w : s.warnings) std::fprintf(stderr, "probeplace run: warning: %s\n", w.c_str());
     stages.end();
 
@@ -158,8 +170,9 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     pp::CullReport culled;
     dense = pp::cull_probes(dense, field, s.surface_distance, o.offset_probes, culled, &s.volumes);
     if (dense.size() < 5)
-        throw pp::InputError("the probe volume is empty: " + std::to_string(dense.size()) +
-                             " probes are left after culling at " + std::to_string(s.surface_distance) + " from surfaces");
+        throw pp::InputError(scene_source + ": /probe_volumes: only " + std::to_string(dense.size()) +
+                             " probes are left after culling at --surface-distance " + std::to_string(s.surface_distance) +
+                             " (at least 5 are needed); use a smaller --spacing or --surface-distance");
     s.placement = {{"strategy", o.placement}, {"spacing", s.spacing}, {"placed", culled.input}, {"kept", culled.kept},
                    {"moved", culled.moved}, {"dropped_near_surface", culled.dropped_near_surface},
                    {"surface_distance", s.surface_distance}};
@@ -172,9 +185,11 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
         const double height = s.volumes[0].max.y - s.volumes[0].min.y;
         occupancy.band_min = 0.1 * height;
         occupancy.band_max = 0.6 * height;
-        if (!o.walkable_band.empty() &&
-            std::sscanf(o.walkable_band.c_str(), "%lf,%lf", &occupancy.band_min, &occupancy.band_max) != 2)
-            throw pp::InputError("--walkable-band: expected LO,HI, got \"" + o.walkable_band + "\"");
+        if (!o.walkable_band.empty()) {
+            const std::vector<double> band = walkable_band(o);
+            occupancy.band_min = band[0];
+            occupancy.band_max = band[1];
+        }
     }
     auto ep_volumes = s.scene.evaluation_volumes.empty() ? s.volumes
                                                          : pp::volumes_in_scene(s.scene.evaluation_volumes, s.scene.bounds(), s.warnings);
@@ -204,7 +219,6 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     s.dense.evaluation_points = eps;
     s.placement["evaluation_voxels"] = mask->activeVoxelCount();
     stages.end();
-    check_interrupt();
 
     s.placed = dense;
     return s;
@@ -231,6 +245,14 @@ void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
     stages.begin("bake " + std::to_string(dense.size()) + " probes");
     const pp::BakeResult baked = pp::bake_points<E>(tracer, dense, settings, options);
     const double bake_seconds = stages.end();
+    // Lights or emission that are finite floats can still sum past float range in a bake.
+    const auto check_finite = [&](const std::vector<float>& values) {
+        for (const float v : values)
+            if (!std::isfinite(v))
+                throw pp::InputError(s.scene.name + ": the bake's light is past float range: a light's intensity or a "
+                                     "material's emission is too large");
+    };
+    check_finite(baked.coefficients);
     s.dense.encoding = E::kName;
     const std::size_t row = 3 * E::kCount;
     std::size_t invalid = 0, offset = 0;
@@ -253,6 +275,7 @@ void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
     settings.virtual_offset = false;  // EPs are where they are
     stages.begin("ground truth at " + std::to_string(s.validation.size()) + " validation EPs");
     s.validation_truth = pp::bake_points<E>(tracer, s.validation, settings, options).coefficients;
+    check_finite(s.validation_truth);
     const double truth_seconds = stages.end();
     if (o.reference == "ground-truth") {
         stages.begin("ground truth at " + std::to_string(eps.size()) + " EPs");
@@ -265,7 +288,6 @@ void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
               {"mean_noise", noise / std::max<std::size_t>(1, s.dense.positions.size())},
               {"dropped_invalid", invalid}, {"virtual_offsets", offset},
               {"validity_threshold", settings.validity_threshold}};
-    check_interrupt();
 }
 
 }  // namespace probeplace_cli

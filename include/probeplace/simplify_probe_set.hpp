@@ -15,6 +15,7 @@
 #pragma once
 
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <cstdlib>
 #include <optional>
@@ -212,6 +213,13 @@ SimplifyResult simplify_probe_set(const ProbeSet& in, const SimplifyRequest& req
                          " rows of " + std::to_string(in.row()) + " floats");
     for (const auto p : in.pinned)
         if (p >= n) throw InputError(request.source + ": /pinned: probe " + std::to_string(p) + " is out of range");
+    const auto check_finite = [&](const std::vector<glm::vec3>& v, const char* field) {
+        for (std::size_t i = 0; i < v.size(); ++i)
+            if (!std::isfinite(v[i].x) || !std::isfinite(v[i].y) || !std::isfinite(v[i].z))
+                throw InputError(request.source + ": /" + field + "/" + std::to_string(i) + ": coordinate is not finite");
+    };
+    check_finite(in.positions, "positions");
+    check_finite(in.evaluation_points, "evaluation_points");
     const auto probes = coefficient_rows<E>(in.coefficients);
     std::vector<std::uint32_t> ep_order(in.evaluation_points.size());
     if (request.spatial_order) ep_order = probeplace::spatial_order(in.evaluation_points.data(), ep_order.size());

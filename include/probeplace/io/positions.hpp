@@ -20,13 +20,8 @@ namespace probeplace {
 inline std::vector<glm::vec3> parse_positions(const std::string& text, const std::string& file) {
     const auto first = text.find_first_not_of(" \t\r\n");
     if (first != std::string::npos && text[first] == '{') {
-        nlohmann::json j;
-        try {
-            j = nlohmann::json::parse(text);
-        } catch (const nlohmann::json::exception& e) {
-            throw InputError(file + ": not valid JSON: " + e.what());
-        }
         detail::JsonReader r{file};
+        nlohmann::json j = r.parse(text);
         if (j.contains("positions")) return r.points(j["positions"], "/positions");
         if (j.contains("points")) return r.points(j["points"], "/points");
         r.fail("", "expected \"positions\" (a probe set) or \"points\" (a points file)");

@@ -26,6 +26,7 @@
 #include <cstdio>
 #include <fstream>
 #include <initializer_list>
+#include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -37,13 +38,15 @@
 
 #include "probeplace/core/error.hpp"
 #include "probeplace/core/probe_set.hpp"
+#include "probeplace/io/output_files.hpp"
 
 namespace probeplace {
 
 /// Writes `text` to `path` through a temporary file in the same folder and a rename, so that
 /// a failure leaves any previous file untouched and never a partial one.
 inline void write_file_atomically(const std::string& path, const std::string& text) {
-    const std::string temporary = path + ".tmp." + std::to_string(static_cast<long>(::getpid()));
+    const std::string temporary = detail::temporary_name(path);
+    const detail::RegisteredTemporary registered(temporary);  // removed on SIGINT and SIGTERM
     {
         std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
         if (!out) throw FileError(path + ": cannot open for writing");
@@ -70,19 +73,62 @@ inline std::string read_file(const std::string& path) {
 
 namespace detail {
 
+/// Deepest nesting of arrays and objects our JSON files accept: probes@1 needs 3, scene@1 5.
+/// Deeper input is refused before parsing, since printing or walking it recursively would
+/// overflow the stack.
+inline constexpr int kMaxJsonDepth = 64;
+
 struct JsonReader {
     std::string file;
     [[noreturn]] void fail(const std::string& pointer, const std::string& what) const {
         throw InputError(file + ": " + (pointer.empty() ? "/" : pointer) + ": " + what);
     }
-    static std::string show(const nlohmann::json& j) {
-        std::string s = j.dump();
-        return s.size() > 40 ? s.substr(0, 40) + "..." : s;
+    /// Parses `text` as JSON; errors name the file and, for nesting, the byte offset.
+    nlohmann::json parse(const std::string& text) const {
+        int depth = 0;
+        bool in_string = false, escaped = false;
+        for (std::size_t i = 0; i < text.size(); ++i) {
+            const char c = text[i];
+            if (in_string) {
+                if (escaped) escaped = false;
+                else if (c == '\\') escaped = true;
+                else if (c == '"') in_string = false;
+            } else if (c == '"') {
+                in_string = true;
+            } else if (c == '[' || c == '{') {
+                if (++depth > kMaxJsonDepth)
+                    throw InputError(file + ": nested deeper than " + std::to_string(kMaxJsonDepth) +
+                                     " arrays and objects at byte " + std::to_string(i));
+            } else if (c == ']' || c == '}') {
+                --depth;
+            }
+        }
+        try {
+            return nlohmann::json::parse(text);
+        } catch (const nlohmann::json::out_of_range& e) {  // e.g. 1e999: not a finite double
+            throw InputError(file + ": not a finite number: " + e.what());
+        } catch (const nlohmann::json::exception& e) {
+            throw InputError(file + ": not valid JSON: " + e.what());
+        }
     }
+    /// A value as a message shows it: scalars as written (strings cut at 40 characters),
+    /// arrays and objects by their size, so that a huge value never makes a huge message.
+    static std::string show(const nlohmann::json& j) {
+        if (j.is_array()) return "an array of " + std::to_string(j.size()) + " values";
+        if (j.is_object()) return "an object of " + std::to_string(j.size()) + " keys";
+        if (j.is_string()) {
+            const std::string& v = j.get_ref<const std::string&>();
+            return nlohmann::json(v.size() > 40 ? v.substr(0, 40) + "..." : v).dump();
+        }
+        return j.dump();
+    }
+    /// A finite number that a float holds (coefficients and positions are floats).
     float number(const nlohmann::json& j, const std::string& pointer) const {
         if (!j.is_number()) fail(pointer, "expected a number, got " + show(j));
         const double d = j.get<double>();
         if (!std::isfinite(d)) fail(pointer, "expected a finite number, got " + show(j));
+        if (!(std::fabs(d) <= static_cast<double>(std::numeric_limits<float>::max())))
+            fail(pointer, "expected a number within float range (|x| <= 3.4e38), got " + show(j));
         return static_cast<float>(d);
     }
     std::uint32_t index(const nlohmann::json& j, const std::string& pointer, std::size_t limit,
@@ -178,14 +224,7 @@ inline nlohmann::json rows_json(const std::vector<float>& v, std::size_t width) 
 /// rule of the schema: format, encoding, lengths, finiteness, unique positions, index ranges.
 inline ProbeSet parse_probe_set(const std::string& text, const std::string& file) {
     detail::JsonReader r{file};
-    nlohmann::json j;
-    try {
-        j = nlohmann::json::parse(text);
-    } catch (const nlohmann::json::out_of_range& e) {  // e.g. 1e999: not a finite double
-        throw InputError(file + ": not a finite number: " + e.what());
-    } catch (const nlohmann::json::exception& e) {
-        throw InputError(file + ": not valid JSON: " + e.what());
-    }
+    nlohmann::json j = r.parse(text);
     r.only_keys(j, "", {"format", "encoding", "positions", "coefficients", "pinned", "evaluation_points",
                         "reference", "tetrahedra", "source_indices", "noise", "invalid"});
     if (!j.contains("format") || j["format"] != kProbeSetFormat)

@@ -11,6 +11,10 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -34,6 +38,63 @@ struct OpenMeshTraits : OpenMesh::DefaultTraits {
     typedef OpenMesh::Vec3f Color;  // float colours keep Kd exact (the default is 8-bit)
 };
 using OpenMeshPolyMesh = OpenMesh::PolyMesh_ArrayKernelT<OpenMeshTraits>;
+
+/// Before OpenMesh allocates what a PLY, OFF or binary STL header announces: every element
+/// takes at least one byte, so a header claiming more elements than the file has bytes is
+/// refused (OpenMesh would try to allocate them first), as is a PLY header over 64 KiB.
+inline void check_mesh_header(const std::string& path, const std::string& ext) {
+    std::ifstream in(path, std::ios::binary);
+    in.seekg(0, std::ios::end);
+    const std::uint64_t size = static_cast<std::uint64_t>(std::max<std::streamoff>(0, in.tellg()));
+    in.seekg(0);
+    const auto refuse = [&](const std::string& what) { throw InputError(path + ": " + what); };
+    const auto too_many = [&](std::uint64_t count, const std::string& what) {
+        if (count > size)
+            refuse("the header announces " + std::to_string(count) + " " + what + " but the file has " +
+                   std::to_string(size) + " bytes");
+    };
+    if (ext == "ply") {
+        constexpr std::size_t kMaxHeader = 64 * 1024;
+        std::string line;
+        std::size_t read = 0;
+        std::uint64_t elements = 0;
+        while (std::getline(in, line)) {
+            read += line.size() + 1;
+            if (read > kMaxHeader) refuse("the PLY header is longer than 64 KiB");
+            if (line.rfind("end_header", 0) == 0) {
+                too_many(elements, "elements");
+                return;
+            }
+            if (line.rfind("element ", 0) == 0) {
+                const std::size_t last = line.find_last_of(" \t");
+                char* end = nullptr;
+                const unsigned long long count = std::strtoull(line.c_str() + last + 1, &end, 10);
+                if (*end != '\0' && *end != '\r') refuse("bad PLY element line '" + line.substr(0, 80) + "'");
+                elements += count;
+                too_many(elements, "elements");
+            }
+        }
+        refuse("the PLY header has no end_header");
+    } else if (ext == "off") {
+        std::string word;
+        unsigned long long counts[2] = {0, 0};
+        in >> word;  // OFF, COFF, NOFF, STOFF, 4OFF ...
+        if (word.size() < 3 || word.compare(word.size() - 3, 3, "OFF") != 0) return;  // OpenMesh refuses it
+        for (auto& c : counts)
+            if (!(in >> c)) return;
+        too_many(counts[0] + counts[1], "vertices and faces");
+    } else if (ext == "stl") {
+        char head[84] = {};
+        in.read(head, sizeof head);
+        if (in.gcount() < 84 || std::string(head, 5) == "solid") return;  // ASCII, or too short for OpenMesh
+        std::uint32_t triangles;
+        std::memcpy(&triangles, head + 80, sizeof triangles);
+        if (84 + 50 * std::uint64_t(triangles) > size)
+            refuse("the binary STL header announces " + std::to_string(triangles) + " triangles (" +
+                   std::to_string(84 + 50 * std::uint64_t(triangles)) + " bytes) but the file has " +
+                   std::to_string(size) + " bytes");
+    }
+}
 
 inline std::string lower_extension(const std::string& path) {
     const auto dot = path.find_last_of('.');
@@ -59,6 +120,7 @@ inline MeshLoadReport load_mesh(const std::string& path, Scene& scene,
         throw FileError(path + ": unsupported mesh format '." + ext + "' (use obj, ply, off, stl or om)");
     if (!detail::file_exists(path)) throw FileError(path + ": cannot open for reading");
 
+    detail::check_mesh_header(path, ext);
     MeshLoadReport report;
     ObjScan scan;
     if (ext == "obj") {
@@ -107,7 +169,13 @@ inline MeshLoadReport load_mesh(const std::string& path, Scene& scene,
     for (const auto v : mesh.vertices()) {
         const auto p = mesh.point(v);
         const glm::vec4 q = transform * glm::vec4(p[0], p[1], p[2], 1.0f);
-        scene.vertices.emplace_back(q.x / q.w, q.y / q.w, q.z / q.w);
+        const glm::vec3 x(q.x / q.w, q.y / q.w, q.z / q.w);
+        // A coordinate past float range (OBJ "v 1e39 0 0"), or a transform with w = 0.
+        if (!std::isfinite(x.x) || !std::isfinite(x.y) || !std::isfinite(x.z))
+            throw InputError(path + ": vertex " + std::to_string(v.idx() + 1) + " (" + std::to_string(p[0]) + ", " +
+                             std::to_string(p[1]) + ", " + std::to_string(p[2]) +
+                             ") is not a finite float position after the mesh's transform");
+        scene.vertices.push_back(x);
     }
     const bool flip = glm::determinant(transform) < 0.0f;
     std::vector<std::uint32_t> ring;

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cmath>
+#include <limits>
 #include <cstdint>
 #include <cstdlib>
 #include <fstream>
@@ -17,6 +18,8 @@
 #include <string>
 #include <unordered_map>
 #include <vector>
+
+#include <sys/stat.h>
 
 #include <glm/vec3.hpp>
 
@@ -71,13 +74,18 @@ inline glm::vec3 parse_rgb(const std::string& rest, const std::string& file, int
     const auto parts = split_blanks(rest);
     double v[3];
     // "Kd r" alone means grey r (MTL allows one value); "Kd spectral"/"xyz" forms are rejected.
-    if (parts.size() == 1 && parse_double(parts[0], v[0])) return glm::vec3(static_cast<float>(v[0]));
-    if (parts.size() != 3 || !parse_double(parts[0], v[0]) || !parse_double(parts[1], v[1]) ||
-        !parse_double(parts[2], v[2]))
+    if (parts.size() == 1 && parse_double(parts[0], v[0])) {
+        v[1] = v[2] = v[0];
+    } else if (parts.size() != 3 || !parse_double(parts[0], v[0]) || !parse_double(parts[1], v[1]) ||
+               !parse_double(parts[2], v[2])) {
         throw FileError(where(file, line) + ": " + keyword + " needs three numbers, got '" + rest + "'");
-    for (double x : v)
+    }
+    for (double x : v) {
         if (x < 0.0)
             throw FileError(where(file, line) + ": " + keyword + " must not be negative, got '" + rest + "'");
+        if (x > static_cast<double>(std::numeric_limits<float>::max()))
+            throw FileError(where(file, line) + ": " + keyword + " is beyond float range, got '" + rest + "'");
+    }
     return glm::vec3(static_cast<float>(v[0]), static_cast<float>(v[1]), static_cast<float>(v[2]));
 }
 
@@ -86,7 +94,11 @@ inline std::string folder_of(const std::string& path) {
     return slash == std::string::npos ? std::string() : path.substr(0, slash + 1);
 }
 
-inline bool file_exists(const std::string& path) { return std::ifstream(path).good(); }
+/// A regular file that can be opened (a folder such as `mtllib .` is none).
+inline bool file_exists(const std::string& path) {
+    struct stat st;
+    return ::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode) && std::ifstream(path).good();
+}
 
 }  // namespace detail
 
@@ -148,11 +160,15 @@ inline ObjScan scan_obj(const std::string& path) {
         detail::split_keyword(line, keyword, rest);
         if (keyword == "v") {
             const auto parts = detail::split_blanks(rest);
-            double x;
-            if (parts.size() < 3 || parts.size() > 7 || !detail::parse_double(parts[0], x) ||
-                !detail::parse_double(parts[1], x) || !detail::parse_double(parts[2], x))
+            double x[3];
+            if (parts.size() < 3 || parts.size() > 7 || !detail::parse_double(parts[0], x[0]) ||
+                !detail::parse_double(parts[1], x[1]) || !detail::parse_double(parts[2], x[2]))
                 throw FileError(detail::where(path, line_number) + ": a vertex needs three numbers, got '" +
                                 rest + "'");
+            for (const double c : x)
+                if (std::fabs(c) > static_cast<double>(std::numeric_limits<float>::max()))
+                    throw FileError(detail::where(path, line_number) + ": vertex coordinate beyond float range, got '" +
+                                    rest + "'");
             ++scan.vertex_count;
         } else if (keyword == "f") {
             const auto parts = detail::split_blanks(rest);
@@ -178,7 +194,7 @@ inline ObjScan scan_obj(const std::string& path) {
             for (const auto& lib : libraries) {
                 const std::string lib_path = detail::folder_of(path) + lib;
                 std::ifstream mtl(lib_path, std::ios::binary);
-                if (!mtl) {
+                if (!mtl || !detail::file_exists(lib_path)) {  // a folder opens, then fails to read
                     scan.warnings.push_back(detail::where(path, line_number) + ": material library '" + lib_path +
                                             "' not found; its faces get the default albedo " +
                                             std::to_string(kDefaultAlbedo));

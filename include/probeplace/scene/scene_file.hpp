@@ -163,12 +163,7 @@ inline void parse_bake_settings(const JsonReader& r, const nlohmann::json& b, co
 /// Parses a scene description. `file` names it in errors; mesh paths are relative to `folder`.
 inline LoadedScene parse_scene(const std::string& text, const std::string& file, const std::string& folder) {
     detail::JsonReader r{file};
-    nlohmann::json j;
-    try {
-        j = nlohmann::json::parse(text);
-    } catch (const nlohmann::json::exception& e) {
-        throw InputError(file + ": not valid JSON: " + e.what());
-    }
+    nlohmann::json j = r.parse(text);
     r.only_keys(j, "", {"format", "name", "builtin", "unit_scale", "meshes", "lights", "sky", "probe_volumes",
                         "evaluation_volumes", "bake"});
     if (j.contains("format") && j["format"] != kSceneFormat)

@@ -127,8 +127,10 @@ PROBEPLACE_VDB_INLINE std::vector<glm::vec3> cull_probes(const std::vector<glm::
                                                          double min_distance, bool move, CullReport& report,
                                                          const std::vector<PlacementBox>* volumes = nullptr);
 
-/// The volumes that overlap `bounds`; the others are reported in `warnings` (a volume outside the
-/// scene gives a warning and no points, not an error).
+/// The volumes that overlap `bounds`, clipped to them (probes far outside the geometry light
+/// nothing, and an unclipped huge volume would ask for a huge grid); the others, and every
+/// clipped one, are reported in `warnings` (a volume outside the scene gives a warning and no
+/// points, not an error).
 PROBEPLACE_VDB_INLINE std::vector<PlacementBox> volumes_in_scene(const std::vector<Box>& volumes, const Box& bounds,
                                                                  std::vector<std::string>& warnings);
 
@@ -232,9 +234,14 @@ PROBEPLACE_VDB_INLINE std::vector<PlacementBox> volumes_in_scene(const std::vect
         const bool overlaps = !bounds.empty() && v.min.x <= bounds.max.x && v.min.y <= bounds.max.y &&
                               v.min.z <= bounds.max.z && v.max.x >= bounds.min.x && v.max.y >= bounds.min.y &&
                               v.max.z >= bounds.min.z;
-        if (overlaps || bounds.empty())
+        if (bounds.empty()) {
             out.push_back({v.min, v.max});
-        else
+        } else if (overlaps) {
+            const PlacementBox clipped{glm::max(v.min, bounds.min), glm::min(v.max, bounds.max)};
+            if (clipped.min != v.min || clipped.max != v.max)
+                warnings.push_back("volume " + std::to_string(i) + " extends past the scene bounds; it is clipped to them");
+            out.push_back(clipped);
+        } else
             warnings.push_back("volume " + std::to_string(i) + " lies outside the scene bounds; it is ignored");
     }
     return out;

@@ -20,6 +20,7 @@
 /// JSON form carries them for engines.
 #pragma once
 
+#include <cmath>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -28,6 +29,7 @@
 
 #include "probeplace/core/error.hpp"
 #include "probeplace/core/probe_set.hpp"
+#include "probeplace/io/output_files.hpp"
 #include "probeplace/vdb/compiled.hpp"
 
 namespace probeplace {
@@ -181,7 +183,8 @@ PROBEPLACE_VDB_INLINE void write_probe_set_vdb(const std::string& path, const Pr
         auto eps = vdb_detail::point_grid(s.evaluation_points, &s.reference, "reference", stride, "evaluation_points", index);
         grids.push_back(eps);
     }
-    const std::string temporary = path + ".tmp." + std::to_string(static_cast<long>(::getpid()));
+    const std::string temporary = detail::temporary_name(path);
+    const detail::RegisteredTemporary registered(temporary);  // removed on SIGINT and SIGTERM
     try {
         openvdb::io::File file(temporary);
         file.write(grids);
@@ -196,7 +199,49 @@ PROBEPLACE_VDB_INLINE void write_probe_set_vdb(const std::string& path, const Pr
     }
 }
 
+namespace vdb_detail {
+inline ProbeSet read_probe_set(const std::string& path);
+
+/// Every value a probe set holds is a finite float: NaN or inf in a coefficient, position,
+/// reference or noise value is refused, naming the grid, attribute and point.
+inline void check_finite(const std::string& path, const char* grid, const char* attribute, const std::vector<float>& v,
+                         std::size_t row) {
+    for (std::size_t i = 0; i < v.size(); ++i)
+        if (!std::isfinite(v[i]))
+            throw InputError(path + ": grid \"" + grid + "\": attribute \"" + attribute + "\" of point " +
+                             std::to_string(row ? i / row : i) + " is not finite");
+}
+inline void check_finite(const std::string& path, const char* grid, const std::vector<glm::vec3>& v) {
+    for (std::size_t i = 0; i < v.size(); ++i)
+        if (!std::isfinite(v[i].x) || !std::isfinite(v[i].y) || !std::isfinite(v[i].z))
+            throw InputError(path + ": grid \"" + grid + "\": attribute \"position\" of point " + std::to_string(i) +
+                             " is not finite");
+}
+}  // namespace vdb_detail
+
+/// Decoding runs inside the error boundary: whatever OpenVDB throws on a damaged file (or an
+/// allocation it cannot make) becomes an InputError naming the file.
 PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path) {
+    try {
+        ProbeSet s = vdb_detail::read_probe_set(path);
+        const std::size_t row = s.row();
+        vdb_detail::check_finite(path, "probes", s.positions);
+        vdb_detail::check_finite(path, "probes", "coefficients", s.coefficients, row);
+        vdb_detail::check_finite(path, "probes", "noise", s.noise, 1);
+        vdb_detail::check_finite(path, "evaluation_points", s.evaluation_points);
+        vdb_detail::check_finite(path, "evaluation_points", "reference", s.reference, row);
+        return s;
+    } catch (const Error&) {
+        throw;
+    } catch (const std::bad_alloc&) {
+        throw InputError(path + ": damaged OpenVDB file: it asks for more memory than can be allocated");
+    } catch (const std::exception& e) {
+        throw InputError(path + ": damaged OpenVDB file: " + e.what());
+    }
+}
+
+namespace vdb_detail {
+inline ProbeSet read_probe_set(const std::string& path) {
     const openvdb::GridPtrVecPtr grids = vdb_detail::read_grids(path);
     auto find = [&](const std::string& name) -> openvdb::points::PointDataGrid::ConstPtr {
         for (const auto& g : *grids)
@@ -273,6 +318,7 @@ PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path) {
     }
     return s;
 }
+}  // namespace vdb_detail
 
 }  // namespace probeplace
 

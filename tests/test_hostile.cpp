@@ -1,0 +1,337 @@
+// Hostile input, as a catalogue of reproducers: every case runs the real tool on a bad input and
+// must end with exit code 2, a message naming the file, option or JSON pointer, no file written
+// and no input changed. Then the output transaction (same path twice, output = input, a failing
+// second output, a folder in the way, stale temporaries) and the signals (SIGTERM, SIGKILL).
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <csignal>
+#include <cstdlib>
+#include <fstream>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <thread>
+#include <unistd.h>
+
+#include <dirent.h>
+
+#include "probeplace/io/probe_set.hpp"
+#include "probeplace/vdb.hpp"
+
+using namespace probeplace;
+
+namespace {
+
+std::string root() {
+    static const std::string d = [] {
+        const std::string p = ::testing::TempDir() + "/probeplace_hostile_" + std::to_string(::getpid());
+        (void)std::system(("rm -rf '" + p + "' && mkdir -p '" + p + "'").c_str());
+        return p;
+    }();
+    return d;
+}
+std::string at(const std::string& name) { return root() + "/" + name; }
+void write(const std::string& name, const std::string& text) { std::ofstream(at(name), std::ios::binary) << text; }
+
+struct Result {
+    int code;
+    std::string err;
+};
+Result tool(const std::string& args) {
+    const std::string err = at("stderr.txt");
+    const int status = std::system((std::string(PROBEPLACE_CLI) + " " + args + " > /dev/null 2> '" + err + "'").c_str());
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status), read_file(err)};
+}
+
+/// Every file below `dir` (names), for "nothing was written".
+std::vector<std::string> listing(const std::string& dir) {
+    std::vector<std::string> out;
+    if (DIR* d = ::opendir(dir.c_str())) {
+        while (const dirent* e = ::readdir(d))
+            if (std::string(e->d_name) != "." && std::string(e->d_name) != "..") out.push_back(e->d_name);
+        ::closedir(d);
+    }
+    std::sort(out.begin(), out.end());
+    return out;
+}
+
+/// The inputs every case may use, written once: a small dense set, points, scenes, meshes.
+const std::string& dense() {
+    static const std::string p = [] {
+        const std::string d = at("dense.json");
+        EXPECT_EQ(tool("synth -o " + d + " --grid 4,3,4 --points 200 --encoding sh2").code, 0);
+        return d;
+    }();
+    return p;
+}
+std::string deep(std::size_t depth) { return std::string(depth, '[') + std::string(depth, ']'); }
+
+struct Case {
+    std::string name;    // what it reproduces
+    std::string args;    // the command line (inputs under root())
+    std::string expect;  // must appear in the message
+};
+
+/// Runs every case in a fresh output folder `out/`: exit 2, the message, nothing in out/, and
+/// the inputs' bytes unchanged.
+void refused(const std::vector<Case>& cases) {
+    const std::string dense_bytes = read_file(dense());
+    for (const Case& c : cases) {
+        (void)std::system(("rm -rf '" + at("out") + "' && mkdir -p '" + at("out") + "'").c_str());
+        const Result r = tool(c.args);
+        EXPECT_EQ(r.code, 2) << c.name << ": " << c.args << "\n" << r.err;
+        EXPECT_NE(r.err.find(c.expect), std::string::npos) << c.name << ": expected \"" << c.expect << "\" in\n" << r.err;
+        EXPECT_EQ(listing(at("out")), std::vector<std::string>{}) << c.name;
+        EXPECT_EQ(read_file(dense()), dense_bytes) << c.name << " changed an input";
+    }
+}
+
+}  // namespace
+
+TEST(Hostile, JsonReadersRefuseDeepNestingAndValuesPastFloatRange) {
+    write("deep.json", deep(70000));
+    write("deep_points.json", R"({"format": "probeplace/points@1", "points": )" + deep(100) + "}");
+    write("deep_scene.json", R"({"builtin": "cornell-box", "lights": )" + deep(5000) + "}");
+    write("deep_positions.json", R"({"positions": )" + deep(5000) + "}");
+    std::string text = read_file(dense());
+    const std::string big = text;
+    const auto replace_first_number = [](std::string s, const std::string& key, const std::string& value) {
+        const std::size_t k = s.find("\"" + key + "\"");
+        std::size_t i = s.find_first_of("-0123456789", s.find('[', k) + 1);
+        const std::size_t j = s.find_first_of(",]", i);
+        return s.replace(i, j - i, value);
+    };
+    write("coefficient_1e300.json", replace_first_number(text, "coefficients", "1e300"));
+    write("position_1e39.json", replace_first_number(text, "positions", "1e39"));
+    write("number_1e999.json", replace_first_number(text, "coefficients", "1e999"));
+    write("truncated.json", text.substr(0, text.size() / 2));
+    write("format_5.json", R"({"format": 5, "points": [[0, 0, 0]]})");
+    write("points.json", R"({"format": "probeplace/points@1", "points": [[0.5, 0.5, 0.5]]})");
+    const std::string o = " -o " + at("out/o.json");
+    refused({
+        {"deep JSON input", "simplify " + at("deep.json") + o, "deep.json: nested deeper than 64"},
+        {"deep JSON --validation", "simplify " + dense() + o + " --validation " + at("deep_points.json"), "deep_points.json: nested deeper"},
+        {"deep JSON --points", "evaluate " + dense() + " --points " + at("deep.json") + o, "deep.json: nested deeper"},
+        {"deep JSON scene", "run " + at("deep_scene.json") + " --out " + at("out"), "deep_scene.json: nested deeper"},
+        {"deep JSON positions", "run --builtin cornell-box --placement user --positions " + at("deep_positions.json") +
+                                    " --out " + at("out"), "deep_positions.json: nested deeper"},
+        {"coefficient 1e300", "simplify " + at("coefficient_1e300.json") + o, "/coefficients/0/0: expected a number within float range"},
+        {"position 1e39", "simplify " + at("position_1e39.json") + o, "/positions/0/0: expected a number within float range"},
+        {"number 1e999", "simplify " + at("number_1e999.json") + o, "number_1e999.json: not a finite number"},
+        {"truncated JSON", "simplify " + at("truncated.json") + o, "truncated.json: not valid JSON"},
+        {"points format 5", "evaluate " + dense() + " --points " + at("format_5.json") + o, "format_5.json: /format: expected"},
+    });
+    (void)big;
+}
+
+TEST(Hostile, OptionsOutOfRangeAreRefusedByName) {
+    const std::string s = "simplify " + dense() + " -o " + at("out/o.json");
+    const std::string r = "run --builtin cornell-box --out " + at("out/run");
+    refused({
+        {"negative count", s + " --target-count -5", "--target-count: expected an integer in [1,"},
+        {"NaN tolerance", s + " --tolerance nan", "--tolerance: expected a finite number"},
+        {"negative fraction", s + " --target-fraction -1", "--target-fraction: expected a number in (0, 1]"},
+        {"NaN fraction", s + " --target-fraction nan", "--target-fraction: expected a finite number"},
+        {"fraction 2", r + " --target-fraction 2", "--target-fraction: expected a number in (0, 1]"},
+        {"weights with junk", s + " --weights 1,1,1xyz", "--weights: expected wY,wCo,wCg"},
+        {"negative weight", s + " --weights -1,0,0", "--weights: expected weights >= 0"},
+        {"threads 100000 simplify", s + " --threads 100000", "--threads: expected an integer in [0, 256]"},
+        {"threads 100000 run", r + " --threads 100000", "--threads: expected an integer in [0, 256]"},
+        {"negative spacing", r + " --spacing -1", "--spacing: expected a number in (0,"},
+        {"NaN spacing", r + " --spacing nan", "--spacing: expected a finite number"},
+        {"negative surface distance", r + " --surface-distance -1", "--surface-distance: expected a number in (0,"},
+        {"negative samples", r + " --samples -5", "--samples: expected an integer in [1,"},
+        {"negative bounces", r + " --bounces -5", "--bounces: expected an integer in [0, 64]"},
+        {"no validation EPs", r + " --validation-eps 0", "--validation-eps: expected an integer in [1,"},
+        {"no EPs", r + " --eps 0", "--eps: expected an integer in [1,"},
+        {"huge synth grid", "synth -o " + at("out/s.json") + " --grid 2000,2000,2000", "--grid: 2000,2000,2000 is 8000000000 probes"},
+        {"huge synth points", "synth -o " + at("out/s.json") + " --points 10000000000", "--points: expected an integer in [0,"},
+        {"unknown flag", s + " --bogus", "--bogus"},
+        {"bad walkable band", r + " --ep-source walkable --walkable-band 5,1", "--walkable-band: expected 0 <= LO < HI"},
+    });
+}
+
+TEST(Hostile, OutputsThatWouldOverwriteAnInputOrEachOtherAreRefusedBeforeAnyWork) {
+    const std::string copy = at("dense_copy.json");
+    write("dense_copy.json", read_file(dense()));
+    const std::string bytes = read_file(copy);
+    (void)std::system(("mkdir -p '" + at("out") + "'").c_str());
+    struct C {
+        std::string args, expect;
+    };
+    for (const C& c : std::vector<C>{
+             {"simplify " + copy + " -o " + at("o.json") + " --report " + at("o.json"), "--report: " + at("o.json") + " is also the output of -o"},
+             {"simplify " + copy + " -o " + at("o2.json") + " --report " + copy, "is also an input"},
+             {"simplify " + copy + " -o " + copy, "-o: " + copy + " is also an input"},
+             {"simplify " + copy + " -o " + root() + "/./dense_copy.json", "is also an input"},
+             {"simplify " + copy + " -o " + at("out"), "is a folder"},
+         }) {
+        const Result r = tool(c.args);
+        EXPECT_EQ(r.code, 2) << c.args;
+        EXPECT_NE(r.err.find(c.expect), std::string::npos) << r.err;
+        EXPECT_EQ(read_file(copy), bytes) << c.args;
+    }
+    EXPECT_EQ(::access(at("o.json").c_str(), F_OK), -1);
+    EXPECT_EQ(::access(at("o2.json").c_str(), F_OK), -1);
+}
+
+// A second output that cannot be written: the first is not written either (a transaction).
+TEST(Hostile, AFailingReportLeavesNoProbeSet) {
+    const Result r = tool("simplify " + dense() + " -o " + at("tx.json") + " --report /nonexistent/r.json");
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find("r.json"), std::string::npos) << r.err;
+    EXPECT_EQ(::access(at("tx.json").c_str(), F_OK), -1);
+    for (const std::string& name : listing(root())) EXPECT_EQ(name.find("probeplace-part"), std::string::npos) << name;
+}
+
+// A run over an earlier output where one target is now a folder: refused before any work, and
+// the earlier files stay as they were (no folder mixing two runs).
+TEST(Hostile, ARunOverAFolderInTheWayChangesNothing) {
+    const std::string out = at("run_over");
+    (void)std::system(("mkdir -p '" + out + "/views.png' && echo earlier > '" + out + "/probes.json'").c_str());
+    const Result r = tool("run --builtin cornell-box --out " + out + " --samples 16");
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find("views.png is a folder"), std::string::npos) << r.err;
+    EXPECT_EQ(read_file(out + "/probes.json"), "earlier\n");
+    EXPECT_EQ(listing(out), (std::vector<std::string>{"probes.json", "views.png"}));
+}
+
+// A file size limit (as a full disk): exit 2 with the file named, no temporary, nothing replaced.
+TEST(Hostile, AFullDiskLeavesNoPartialOrMixedOutput) {
+    const std::string out = at("full.json");
+    write("full.json", "earlier\n");
+    const std::string err = at("full_err.txt");
+    const int status = std::system(("(ulimit -f 4; " + std::string(PROBEPLACE_CLI) + " simplify " + dense() + " -o " + out +
+                                    " --report " + at("full_report.json") + ") > /dev/null 2> '" + err + "'").c_str());
+    ASSERT_TRUE(WIFEXITED(status)) << "killed by signal " << WTERMSIG(status);
+    EXPECT_EQ(WEXITSTATUS(status), 2) << read_file(err);
+    EXPECT_EQ(read_file(out), "earlier\n");
+    EXPECT_EQ(::access(at("full_report.json").c_str(), F_OK), -1);
+    for (const std::string& name : listing(root())) EXPECT_EQ(name.find("probeplace-part"), std::string::npos) << name;
+}
+
+// A SIGKILLed run leaves its temporaries; the next command writing into that folder removes
+// those whose process is gone, and keeps another live process's.
+TEST(Hostile, StaleTemporariesOfAKilledRunAreRemoved) {
+    const std::string dir = at("stale");
+    (void)std::system(("mkdir -p '" + dir + "'").c_str());
+    std::ofstream(dir + "/.probes.json.probeplace-part.999999999") << "partial";
+    std::ofstream(dir + "/.probes.json.probeplace-part.1") << "pid 1 is alive";  // init: still running
+    ASSERT_EQ(tool("simplify " + dense() + " -o " + dir + "/o.json").code, 0);
+    EXPECT_EQ(listing(dir), (std::vector<std::string>{".probes.json.probeplace-part.1", "o.json"}));
+}
+
+// SIGTERM during a run: exit 143, a message, no file and no temporary in the folder. SIGKILL at
+// several moments: never a partial or mixed output (at most temporaries, cleaned next time).
+TEST(Hostile, SignalsDuringARunLeaveNoOutput) {
+    for (const int signal_number : {SIGTERM, SIGINT}) {
+        const std::string out = at("signal_" + std::to_string(signal_number));
+        const pid_t child = ::fork();
+        if (child == 0) {
+            const std::string err = out + ".err";
+            (void)std::freopen(err.c_str(), "w", stderr);
+            (void)std::freopen("/dev/null", "w", stdout);
+            ::execl(PROBEPLACE_CLI, PROBEPLACE_CLI, "run", "--builtin", "cornell-box", "--out", out.c_str(), "--samples",
+                    "100000", static_cast<char*>(nullptr));
+            ::_exit(127);
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+        ::kill(child, signal_number);
+        int status = 0;
+        ::waitpid(child, &status, 0);
+        ASSERT_TRUE(WIFEXITED(status));
+        EXPECT_EQ(WEXITSTATUS(status), 128 + signal_number);
+        EXPECT_NE(read_file(out + ".err").find("no output was written"), std::string::npos) << read_file(out + ".err");
+        EXPECT_EQ(listing(out), std::vector<std::string>{});
+    }
+    // SIGKILL at increasing delays through a small run: whatever the moment, every final name
+    // holds a complete file of this run or nothing at all.
+    const std::vector<std::string> finals = {"dense.vdb", "error_curve.png", "probes.json", "probes.ply", "probes.vdb",
+                                             "report.json", "slices.png", "summary.txt", "views.png"};
+    for (int delay_ms : {300, 900, 1500, 2500, 4000}) {
+        const std::string out = at("kill_" + std::to_string(delay_ms));
+        const pid_t child = ::fork();
+        if (child == 0) {
+            (void)std::freopen("/dev/null", "w", stderr);
+            (void)std::freopen("/dev/null", "w", stdout);
+            ::execl(PROBEPLACE_CLI, PROBEPLACE_CLI, "run", "--builtin", "cornell-box", "--out", out.c_str(), "--samples",
+                    "256", "--eps", "300", "--validation-eps", "100", static_cast<char*>(nullptr));
+            ::_exit(127);
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
+        ::kill(child, SIGKILL);
+        int status = 0;
+        ::waitpid(child, &status, 0);
+        std::size_t present = 0;
+        for (const std::string& name : listing(out))
+            if (name[0] != '.') {
+                EXPECT_NE(std::find(finals.begin(), finals.end(), name), finals.end()) << name;
+                ++present;
+            }
+        // The renames come last and together: either none of the final files or all of them.
+        EXPECT_TRUE(present == 0 || present == finals.size()) << delay_ms << " ms: " << present << " files";
+    }
+}
+
+TEST(Hostile, ScenesAndMeshesRefuseValuesPastFloatRangeAndLyingHeaders) {
+    write("bright.json", R"({"builtin": "cornell-box", "lights": [{"type": "point", "position": [0, 1, 0], "intensity": [1e300, 1, 1]}]})");
+    write("far.json", R"({"meshes": [{"file": "quad.obj", "translate": [1e300, 0, 0]}]})");
+    write("quad.obj", "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n");
+    write("w_zero.json", R"({"meshes": [{"file": "quad.obj", "transform": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,0]}]})");
+    write("huge_vertex.obj", "v 1e39 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n");
+    write("huge_vertex.json", R"({"meshes": [{"file": "huge_vertex.obj"}]})");
+    write("grey_negative.mtl", "newmtl m\nKd -1\n");
+    write("grey_negative.obj", "mtllib grey_negative.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nusemtl m\nf 1 2 3\n");
+    write("grey_negative.json", R"({"meshes": [{"file": "grey_negative.obj"}]})");
+    write("emission.mtl", "newmtl m\nKd 0.5 0.5 0.5\nKe 1e300 0 0\n");
+    write("emission.obj", "mtllib emission.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nusemtl m\nf 1 2 3\n");
+    write("emission.json", R"({"meshes": [{"file": "emission.obj"}]})");
+    write("mtllib_dot.obj", "mtllib .\nv 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n");
+    write("mtllib_dot.json", R"({"meshes": [{"file": "mtllib_dot.obj"}]})");
+    write("lying.ply", "ply\nformat ascii 1.0\nelement vertex 4000000000\nproperty float x\nproperty float y\nproperty float z\n"
+                       "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n");
+    write("lying_ply.json", R"({"meshes": [{"file": "lying.ply"}]})");
+    write("lying.off", "OFF\n3000000000 1 0\n0 0 0\n");
+    write("lying_off.json", R"({"meshes": [{"file": "lying.off"}]})");
+    write("long_header.ply", "ply\nformat ascii 1.0\n" + std::string(70000, 'c') + "\nend_header\n");
+    write("long_header.json", R"({"meshes": [{"file": "long_header.ply"}]})");
+    const std::string run = "run --out " + at("out") + " ";
+    refused({
+        {"light 1e300", run + at("bright.json"), "/lights/0/intensity/0: expected a number within float range"},
+        {"translate 1e300", run + at("far.json"), "/meshes/0/translate/0: expected a number within float range"},
+        {"OBJ v 1e39", run + at("huge_vertex.json"), "huge_vertex.obj:1: vertex coordinate beyond float range"},
+        {"transform with w = 0", run + at("w_zero.json"), "quad.obj: vertex 1 (0.000000, 0.000000, 0.000000) is not a finite float position"},
+        {"MTL Kd -1", run + at("grey_negative.json"), "grey_negative.mtl:2: Kd must not be negative"},
+        {"MTL Ke 1e300", run + at("emission.json"), "emission.mtl:3: Ke is beyond float range"},
+        {"mtllib .", run + at("mtllib_dot.json"), "mtllib_dot.obj"},
+        {"PLY 4e9 vertices", run + at("lying_ply.json"), "lying.ply: the header announces"},
+        {"OFF 3e9 vertices", run + at("lying_off.json"), "lying.off: the header announces"},
+        {"PLY header over 64 KiB", run + at("long_header.json"), "long_header.ply: the PLY header is longer than 64 KiB"},
+    });
+}
+
+TEST(Hostile, VdbReadersRefuseDamagedFilesAndNonFiniteValues) {
+    ProbeSet s = read_probe_set(dense());
+    write_probe_set_vdb(at("good.vdb"), s);
+    const std::string good = read_file(at("good.vdb"));
+    write("truncated.vdb", good.substr(0, good.size() - 1));
+    write("half.vdb", good.substr(0, good.size() / 2));
+    std::string flipped = good;
+    for (std::size_t i = good.size() / 2; i < good.size() / 2 + 64 && i < good.size(); ++i) flipped[i] = char(flipped[i] ^ 0x5a);
+    write("flipped.vdb", flipped);
+    write("garbage.vdb", std::string(4096, 'x'));
+    ProbeSet nan = s;
+    nan.coefficients[5] = std::numeric_limits<float>::quiet_NaN();
+    write_probe_set_vdb(at("nan.vdb"), nan);
+    const std::string o = " -o " + at("out/o.json");
+    refused({
+        {"1-byte truncation", "simplify " + at("truncated.vdb") + o, "truncated.vdb"},
+        {"half the file", "simplify " + at("half.vdb") + o, "half.vdb"},
+        {"garbage", "simplify " + at("garbage.vdb") + o, "garbage.vdb"},
+        {"NaN coefficient", "simplify " + at("nan.vdb") + o, "nan.vdb: grid \"probes\": attribute \"coefficients\" of point 0 is not finite"},
+    });
+    // Flipped bytes inside leaf data: OpenVDB decodes them (see docs/formats.md); the tool must
+    // not crash: it either reads a set (then checked like any other) or refuses with exit 2.
+    const Result r = tool("simplify " + at("flipped.vdb") + o);
+    EXPECT_TRUE(r.code == 0 || r.code == 2) << r.code << " " << r.err;
+}
