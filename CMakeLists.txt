@@ -12,6 +12,7 @@ option(PROBEPLACE_BUILD_EXAMPLES "Build the probeplace tool and examples" ${PROB
 option(PROBEPLACE_BUILD_BENCHMARKS "Build the probeplace benchmarks" ${PROBEPLACE_IS_TOP})
 option(PROBEPLACE_WERROR "Treat warnings as errors in probeplace's own targets" OFF)
 option(PROBEPLACE_SANITIZE "Build probeplace's own targets with ASan and UBSan" OFF)
+option(PROBEPLACE_BUILD_FUZZERS "Build the libFuzzer harnesses of every reader (Clang only; scripts/fuzz)" OFF)
 # The tool, tests and benchmarks are compiled for the building machine's CPU (AVX2 and FMA where
 # it has them). OFF for binaries that must run on other x86-64 machines. Either way every own
 # target is compiled with -ffp-contract=off: no multiply and add is fused into one rounding, so
@@ -148,4 +149,7 @@ if(PROBEPLACE_BUILD_TESTS)
 endif()
 if(PROBEPLACE_BUILD_BENCHMARKS)
   add_subdirectory(benchmarks)
+endif()
+if(PROBEPLACE_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
 endif()

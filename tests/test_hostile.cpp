@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <csignal>
+#include <cstring>
 #include <cstdlib>
 #include <fstream>
 #include <sys/stat.h>
@@ -293,6 +294,10 @@ TEST(Hostile, ScenesAndMeshesRefuseValuesPastFloatRangeAndLyingHeaders) {
     write("lying_ply.json", R"({"meshes": [{"file": "lying.ply"}]})");
     write("lying.off", "OFF\n3000000000 1 0\n0 0 0\n");
     write("lying_off.json", R"({"meshes": [{"file": "lying.off"}]})");
+    write("bad_element.ply", "ply\nformat ascii 1.0\nelement vt vertex 3\nproperty float x\nend_header\n0\n");
+    write("bad_element.json", R"({"meshes": [{"file": "bad_element.ply"}]})");
+    write("control.off", "OFF 3\v3\n");
+    write("control.json", R"({"meshes": [{"file": "control.off"}]})");
     write("long_header.ply", "ply\nformat ascii 1.0\n" + std::string(70000, 'c') + "\nend_header\n");
     write("long_header.json", R"({"meshes": [{"file": "long_header.ply"}]})");
     const std::string run = "run --out " + at("out") + " ";
@@ -306,6 +311,8 @@ TEST(Hostile, ScenesAndMeshesRefuseValuesPastFloatRangeAndLyingHeaders) {
         {"mtllib .", run + at("mtllib_dot.json"), "mtllib_dot.obj"},
         {"PLY 4e9 vertices", run + at("lying_ply.json"), "lying.ply: the header announces"},
         {"OFF 3e9 vertices", run + at("lying_off.json"), "lying.off: the header announces"},
+        {"PLY element line of four words (OpenMesh loops)", run + at("bad_element.json"), "bad_element.ply: PLY header line 3 is not valid PLY"},
+        {"OFF counts with a vertical tab", run + at("control.json"), "control.off: the OFF header holds a control character"},
         {"PLY header over 64 KiB", run + at("long_header.json"), "long_header.ply: the PLY header is longer than 64 KiB"},
     });
 }
@@ -323,9 +330,31 @@ TEST(Hostile, VdbReadersRefuseDamagedFilesAndNonFiniteValues) {
     ProbeSet nan = s;
     nan.coefficients[5] = std::numeric_limits<float>::quiet_NaN();
     write_probe_set_vdb(at("nan.vdb"), nan);
+    // The first grid's compression flags (the uint32 at its descriptor's grid offset) set to
+    // blosc, as other tools write: refused before OpenVDB decodes anything.
+    std::string blosc = good;
+    {
+        std::size_t at_name = good.find("probes");
+        ASSERT_NE(at_name, std::string::npos);
+        std::size_t q = at_name + 6;
+        for (int k = 0; k < 2; ++k) {  // grid type and instance parent: uint32 length + bytes
+            std::uint32_t n;
+            std::memcpy(&n, good.data() + q, 4);
+            q += 4 + n;
+        }
+        std::int64_t grid_pos;
+        std::memcpy(&grid_pos, good.data() + q, 8);
+        std::uint32_t flags;
+        std::memcpy(&flags, good.data() + grid_pos, 4);
+        EXPECT_EQ(flags & 4u, 0u) << "probeplace writes zip, not blosc";
+        flags |= 4u;
+        std::memcpy(&blosc[static_cast<std::size_t>(grid_pos)], &flags, 4);
+    }
+    write("blosc.vdb", blosc);
     const std::string o = " -o " + at("out/o.json");
     refused({
-        {"1-byte truncation", "simplify " + at("truncated.vdb") + o, "truncated.vdb"},
+        {"blosc grid", "simplify " + at("blosc.vdb") + o, "blosc.vdb: not a readable OpenVDB file: grid \"probes\" is blosc-compressed"},
+        {"1-byte truncation", "simplify " + at("truncated.vdb") + o, "truncated.vdb: not a readable OpenVDB file: grid \"evaluation_points\" lies at bytes"},
         {"half the file", "simplify " + at("half.vdb") + o, "half.vdb"},
         {"garbage", "simplify " + at("garbage.vdb") + o, "garbage.vdb"},
         {"NaN coefficient", "simplify " + at("nan.vdb") + o, "nan.vdb: grid \"probes\": attribute \"coefficients\" of point 0 is not finite"},

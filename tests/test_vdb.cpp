@@ -63,14 +63,16 @@ TEST(VdbProbeField, RoundTripIsBitIdentical) {
 
 TEST(VdbProbeField, BadFilesGiveClearErrors) {
     write_file_atomically(temp("not.vdb"), "this is not a vdb file");
-    EXPECT_THROW(read_probe_set_vdb(temp("not.vdb")), FileError);
+    EXPECT_THROW(read_probe_set_vdb(temp("not.vdb")), InputError);  // not an OpenVDB file: its content is wrong
     EXPECT_THROW(read_probe_set_vdb(temp("missing.vdb")), FileError);
     // A VDB file without the probes grid.
     openvdb::initialize();
     {
         auto g = openvdb::FloatGrid::create();
         g->setName("density");
-        openvdb::io::File(temp("other.vdb")).write({g});
+        openvdb::io::File other(temp("other.vdb"));
+        other.setCompression(openvdb::io::COMPRESS_ZIP);  // the reader refuses blosc
+        other.write({g});
     }
     try {
         read_probe_set_vdb(temp("other.vdb"));
@@ -92,7 +94,9 @@ TEST(VdbProbeField, BadFilesGiveClearErrors) {
         for (const auto& g : *grids)
             if (auto points = openvdb::gridPtrCast<openvdb::points::PointDataGrid>(g))
                 openvdb::points::dropAttribute(points->tree(), "coefficients");
-        openvdb::io::File(temp("noattr.vdb")).write(*grids);
+        openvdb::io::File noattr(temp("noattr.vdb"));
+        noattr.setCompression(openvdb::io::COMPRESS_ZIP);  // the reader refuses blosc
+        noattr.write(*grids);
     }
     try {
         read_probe_set_vdb(temp("noattr.vdb"));

@@ -8,6 +8,8 @@
 // behind and an older file stays untouched.
 #include "common.hpp"
 
+#include <probeplace/io/points.hpp>
+
 #include <CLI/CLI.hpp>
 
 #include <cerrno>
@@ -23,43 +25,11 @@
 
 namespace {
 using namespace probeplace_cli;
+using pp::PointSet;
 
 
-/// A set of points with an optional reference: probeplace/points@1.
-struct PointSet {
-    std::vector<glm::vec3> points;
-    std::vector<float> reference;
-};
 PointSet read_points(const std::string& path, const std::string& encoding) {
-    const std::string text = pp::read_file(path);
-    pp::detail::JsonReader r{path};
-    json j = r.parse(text);
-    if (!j.is_object()) r.fail("", "expected a JSON object, got " + r.show(j));
-    if (!j.contains("format") || !j["format"].is_string())
-        r.fail("/format", "expected \"probeplace/points@1\" or \"probeplace/probes@1\", got " +
-                              (j.contains("format") ? r.show(j["format"]) : std::string("nothing")));
-    if (j["format"] == pp::kProbeSetFormat) {  // a probe set's EPs
-        const pp::ProbeSet s = pp::parse_probe_set(text, path);
-        if (s.evaluation_points.empty()) r.fail("/evaluation_points", "missing or empty");
-        if (!s.reference.empty() && s.encoding != encoding)
-            r.fail("/encoding", "is \"" + s.encoding + "\" but the probes are \"" + encoding + "\"");
-        return {s.evaluation_points, s.reference};
-    }
-    if (j["format"] != "probeplace/points@1")
-        r.fail("/format", "expected \"probeplace/points@1\" or \"probeplace/probes@1\", got " + r.show(j["format"]));
-    for (auto it = j.begin(); it != j.end(); ++it)
-        if (it.key() != "format" && it.key() != "points" && it.key() != "reference" && it.key() != "encoding")
-            r.fail("/" + it.key(), "unknown key \"" + it.key() + "\"");
-    PointSet p;
-    if (!j.contains("points")) r.fail("/points", "missing");
-    p.points = r.points(j["points"], "/points");
-    if (j.contains("reference")) {
-        if (!j.contains("encoding") || j["encoding"] != encoding)
-            r.fail("/encoding", "must be \"" + encoding + "\" when a reference is given");
-        p.reference = r.rows(j["reference"], "/reference", p.points.size(),
-                             static_cast<std::size_t>(3 * pp::coefficient_count(encoding)), "points", encoding);
-    }
-    return p;
+    return pp::parse_points(pp::read_file(path), path, encoding);
 }
 
 int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds, pp::OutputFiles& files) {

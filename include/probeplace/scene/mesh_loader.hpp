@@ -17,6 +17,8 @@
 #include <fstream>
 #include <cstdint>
 #include <map>
+#include <regex>
+#include <sstream>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -58,31 +60,79 @@ inline void check_mesh_header(const std::string& path, const std::string& ext) {
         std::string line;
         std::size_t read = 0;
         std::uint64_t elements = 0;
+        int number = 0;
+        bool seen_element = false;
+        // The header's grammar is checked here too: OpenMesh's reader loops forever on some
+        // malformed header lines.
+        const auto starts = [&](const char* word) { return line.rfind(word, 0) == 0; };
         while (std::getline(in, line)) {
+            ++number;
             read += line.size() + 1;
+            if (!line.empty() && line.back() == '\r') line.pop_back();
             if (read > kMaxHeader) refuse("the PLY header is longer than 64 KiB");
-            if (line.rfind("end_header", 0) == 0) {
+            std::istringstream split(line);
+            std::vector<std::string> words;
+            for (std::string w; split >> w;) words.push_back(w);
+            static const std::regex kType("^(u?char|u?short|u?int|float|double|u?int(8|16|32)|float(32|64))$");
+            const auto type = [&](std::size_t i) { return i < words.size() && std::regex_match(words[i], kType); };
+            const bool element = starts("element ") && words.size() == 3 &&
+                                 words[2].find_first_not_of("0123456789") == std::string::npos;
+            const bool property = starts("property ") && seen_element &&
+                                  ((words.size() == 3 && type(1)) || (words.size() == 5 && words[1] == "list" && type(2) && type(3)));
+            const bool known = number == 1 ? line == "ply"
+                             : number == 2 ? (line == "format ascii 1.0" || line == "format binary_little_endian 1.0" ||
+                                              line == "format binary_big_endian 1.0")
+                                           : (starts("comment") || starts("obj_info") || element || property ||
+                                              line == "end_header");
+            if (!known) refuse("PLY header line " + std::to_string(number) + " is not valid PLY: '" + line.substr(0, 80) + "'");
+            seen_element = seen_element || element;
+            if (line == "end_header") {
                 too_many(elements, "elements");
                 return;
             }
-            if (line.rfind("element ", 0) == 0) {
-                const std::size_t last = line.find_last_of(" \t");
-                char* end = nullptr;
-                const unsigned long long count = std::strtoull(line.c_str() + last + 1, &end, 10);
-                if (*end != '\0' && *end != '\r') refuse("bad PLY element line '" + line.substr(0, 80) + "'");
-                elements += count;
+            if (element) {
+                elements += std::strtoull(words[2].c_str(), nullptr, 10);
                 too_many(elements, "elements");
             }
         }
         refuse("the PLY header has no end_header");
     } else if (ext == "off") {
-        std::string word;
-        unsigned long long counts[2] = {0, 0};
-        in >> word;  // OFF, COFF, NOFF, STOFF, 4OFF ...
-        if (word.size() < 3 || word.compare(word.size() - 3, 3, "OFF") != 0) return;  // OpenMesh refuses it
-        for (auto& c : counts)
-            if (!(in >> c)) return;
-        too_many(counts[0] + counts[1], "vertices and faces");
+        // The keyword ([ST][C][N][4][n]OFF), then the vertex and face counts (ASCII, after any
+        // comment lines) or three 32-bit counts (OFF BINARY). OpenMesh allocates what they say.
+        std::string line;
+        std::getline(in, line);
+        std::istringstream first(line);
+        std::string keyword, binary;
+        first >> keyword >> binary;
+        static const std::regex kKeyword("^(ST)?C?N?4?n?OFF$");
+        if (!std::regex_match(keyword, kKeyword)) refuse("not an OFF file: the first word is '" + keyword.substr(0, 40) + "'");
+        if (binary == "BINARY") {
+            unsigned char raw[8];
+            in.read(reinterpret_cast<char*>(raw), sizeof raw);
+            if (in.gcount() < 8) refuse("the binary OFF header is truncated");
+            const auto big = [&](int o) { return std::uint64_t(raw[o]) << 24 | raw[o + 1] << 16 | raw[o + 2] << 8 | raw[o + 3]; };
+            const auto little = [&](int o) { return std::uint64_t(raw[o + 3]) << 24 | raw[o + 2] << 16 | raw[o + 1] << 8 | raw[o]; };
+            too_many(std::min(big(0) + big(4), little(0) + little(4)), "vertices and faces");
+            return;
+        }
+        std::vector<long long> counts;
+        std::string rest = line.substr(line.find(keyword) + keyword.size());
+        do {
+            rest = rest.substr(0, rest.find('#'));
+            for (const char c : rest)  // OpenMesh and istream disagree on other control characters
+                if (static_cast<unsigned char>(c) < 32 && c != ' ' && c != '\t' && c != '\r')
+                    refuse("the OFF header holds a control character");
+            std::istringstream words(rest);
+            std::string word;
+            while (counts.size() < 3 && words >> word) {
+                char* end = nullptr;
+                const long long v = std::strtoll(word.c_str(), &end, 10);
+                if (*end != '\0' || v < 0) refuse("the OFF header's counts are not non-negative integers: '" + word.substr(0, 40) + "'");
+                counts.push_back(v);
+            }
+        } while (counts.size() < 3 && std::getline(in, rest));
+        if (counts.size() < 3) refuse("the OFF header has no vertex, face and edge counts");
+        too_many(static_cast<std::uint64_t>(counts[0]) + static_cast<std::uint64_t>(counts[1]), "vertices and faces");
     } else if (ext == "stl") {
         char head[84] = {};
         in.read(head, sizeof head);

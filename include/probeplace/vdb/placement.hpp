@@ -248,7 +248,7 @@ PROBEPLACE_VDB_INLINE std::vector<PlacementBox> volumes_in_scene(const std::vect
 }
 
 PROBEPLACE_VDB_INLINE openvdb::MaskGrid::Ptr read_mask_grid(const std::string& path) {
-    const openvdb::GridPtrVecPtr grids = vdb_detail::read_grids(path);
+    const openvdb::GridPtrVecPtr grids = vdb_detail::read_grids(path, /*checked=*/false);
     std::string found;
     for (const auto& g : *grids) {
         if (auto mask = openvdb::gridPtrCast<openvdb::MaskGrid>(g)) return mask;

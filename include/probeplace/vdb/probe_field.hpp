@@ -22,6 +22,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -136,9 +137,88 @@ struct Reader {
     }
 };
 
-/// Every grid of a .vdb file; FileError naming the file when OpenVDB cannot read it.
-inline openvdb::GridPtrVecPtr read_grids(const std::string& path) {
+/// What can be checked of a .vdb file before OpenVDB decodes it (docs/formats.md): the header,
+/// every grid descriptor with its offsets inside the file and in order, and each grid's
+/// compression: blosc-compressed data is refused, since OpenVDB 10's blosc decoding trusts the
+/// sizes it reads (a damaged file overflows its buffers); probeplace writes zip.
+inline void check_file_layout(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw FileError(path + ": cannot open for reading");
+    in.seekg(0, std::ios::end);
+    const std::int64_t size = static_cast<std::int64_t>(in.tellg());
+    in.seekg(0);
+    const auto fail = [&](const std::string& what) -> void {
+        throw InputError(path + ": not a readable OpenVDB file: " + what);
+    };
+    const auto read = [&](void* out, std::size_t bytes, const char* what) {
+        in.read(static_cast<char*>(out), static_cast<std::streamsize>(bytes));
+        if (static_cast<std::size_t>(in.gcount()) != bytes) fail(std::string("truncated in ") + what);
+    };
+    const auto u32 = [&](const char* what) {
+        std::uint32_t v;
+        read(&v, 4, what);
+        return v;
+    };
+    const auto text = [&](const char* what) {
+        const std::uint32_t n = u32(what);
+        if (n > 4096) fail(std::string(what) + " is " + std::to_string(n) + " bytes long");
+        std::string v(n, '\0');
+        if (n) read(&v[0], n, what);
+        return v;
+    };
+    std::int64_t magic;
+    read(&magic, 8, "the header");
+    if (magic != openvdb::OPENVDB_MAGIC) fail("no OpenVDB magic number");
+    const std::uint32_t version = u32("the header");
+    if (version < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION || version > openvdb::OPENVDB_FILE_VERSION)
+        fail("file format version " + std::to_string(version) + " (this reader takes " +
+             std::to_string(openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION) + ".." +
+             std::to_string(openvdb::OPENVDB_FILE_VERSION) + ")");
+    u32("the header");  // library version, major and minor
+    u32("the header");
+    char offsets = 0;
+    read(&offsets, 1, "the header");
+    if (offsets != 1) fail("no grid offsets");
+    char uuid[36];
+    read(uuid, sizeof uuid, "the header");
+    const std::uint32_t meta = u32("the file metadata");
+    if (meta > 1024) fail(std::to_string(meta) + " file metadata entries");
+    for (std::uint32_t i = 0; i < meta; ++i) {
+        text("a metadata name");
+        text("a metadata type");
+        const std::uint32_t bytes = u32("a metadata value");
+        if (bytes > static_cast<std::uint64_t>(size)) fail("a metadata value of " + std::to_string(bytes) + " bytes");
+        in.seekg(bytes, std::ios::cur);
+    }
+    const std::uint32_t grids = u32("the grid count");
+    if (grids == 0 || grids > 64) fail(std::to_string(grids) + " grids (probeplace writes 1 or 2)");
+    for (std::uint32_t g = 0; g < grids; ++g) {
+        const std::string name = text("a grid name");
+        text("a grid type");
+        text("a grid's instance parent");
+        std::int64_t grid_pos, block_pos, end_pos;
+        read(&grid_pos, 8, "a grid descriptor");
+        read(&block_pos, 8, "a grid descriptor");
+        read(&end_pos, 8, "a grid descriptor");
+        const std::int64_t here = static_cast<std::int64_t>(in.tellg());
+        if (!(here <= grid_pos && grid_pos <= block_pos && block_pos <= end_pos && end_pos <= size))
+            fail("grid \"" + name + "\" lies at bytes " + std::to_string(grid_pos) + ".." + std::to_string(end_pos) +
+                 " of a file of " + std::to_string(size) + " bytes");
+        in.seekg(grid_pos);
+        const std::uint32_t compression = u32("a grid's compression");
+        if (compression & openvdb::io::COMPRESS_BLOSC)
+            fail("grid \"" + name + "\" is blosc-compressed, which this reader refuses (see docs/formats.md); "
+                 "probeplace writes zip-compressed files");
+        in.seekg(end_pos);
+    }
+}
+
+/// Every grid of a .vdb file; FileError naming the file when OpenVDB cannot read it. Probe
+/// fields are checked first (check_file_layout); mask grids from other tools, which write blosc
+/// by default, are decoded by OpenVDB as they are (`checked` false).
+inline openvdb::GridPtrVecPtr read_grids(const std::string& path, bool checked = true) {
     openvdb::initialize();
+    if (checked) check_file_layout(path);
     try {
         openvdb::io::File file(path);
         file.open();
@@ -187,6 +267,7 @@ PROBEPLACE_VDB_INLINE void write_probe_set_vdb(const std::string& path, const Pr
     const detail::RegisteredTemporary registered(temporary);  // removed on SIGINT and SIGTERM
     try {
         openvdb::io::File file(temporary);
+        file.setCompression(openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK);  // no blosc: see check_file_layout
         file.write(grids);
         file.close();
     } catch (const openvdb::Exception& e) {
