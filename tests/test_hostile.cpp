@@ -107,6 +107,9 @@ TEST(Hostile, JsonReadersRefuseDeepNestingAndValuesPastFloatRange) {
     write("number_1e999.json", replace_first_number(text, "coefficients", "1e999"));
     write("truncated.json", text.substr(0, text.size() / 2));
     write("format_5.json", R"({"format": 5, "points": [[0, 0, 0]]})");
+    // Found by fuzz_points: a message cut a long string inside a UTF-8 sequence, and printing it
+    // threw (exit 3). 39 ASCII bytes, then a two-byte character across the 40-byte cut.
+    write("utf8_cut.json", "{\"format\": \"" + std::string(39, 'a') + "\xc3\xa9tail\", \"points\": []}");
     write("points.json", R"({"format": "probeplace/points@1", "points": [[0.5, 0.5, 0.5]]})");
     const std::string o = " -o " + at("out/o.json");
     refused({
@@ -120,6 +123,7 @@ TEST(Hostile, JsonReadersRefuseDeepNestingAndValuesPastFloatRange) {
         {"position 1e39", "simplify " + at("position_1e39.json") + o, "/positions/0/0: expected a number within float range"},
         {"number 1e999", "simplify " + at("number_1e999.json") + o, "number_1e999.json: not a finite number"},
         {"truncated JSON", "simplify " + at("truncated.json") + o, "truncated.json: not valid JSON"},
+        {"string cut inside UTF-8", "evaluate " + dense() + " --points " + at("utf8_cut.json") + o, "utf8_cut.json: /format: expected"},
         {"points format 5", "evaluate " + dense() + " --points " + at("format_5.json") + o, "format_5.json: /format: expected"},
     });
     (void)big;

@@ -65,7 +65,7 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds, pp::
     // Both files to their temporaries, then both renamed: never one without the other.
     if (is_vdb(o.output)) files.stage(o.output, [&](const std::string& t) { pp::write_probe_set_vdb(t, r.kept); });
     else files.stage(o.output, pp::probe_set_json(r.kept).dump() + "\n");
-    if (!o.report.empty()) files.stage(o.report, report.dump(2) + "\n");
+    if (!o.report.empty()) files.stage(o.report, report.dump(2, ' ', false, json::error_handler_t::replace) + "\n");  // paths need not be UTF-8
     files.commit();
     std::printf("probeplace simplify: %zu -> %zu probes, error %f%% on %zu EPs, stop: %s, %f s\n", in.positions.size(),
                 r.kept_ids.size(), r.error_percent, in.evaluation_points.size(), pp::to_string(r.record.stop),

@@ -277,7 +277,7 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     files.stage(dir + "probes.json", pp::probe_set_json(out).dump() + "\n");
     files.stage(dir + "probes.vdb", [&](const std::string& t) { pp::write_probe_set_vdb(t, out); });
     files.stage(dir + "probes.ply", ply_text(out.positions, colours));
-    files.stage(dir + "report.json", report.dump(2) + "\n");
+    files.stage(dir + "report.json", report.dump(2, ' ', false, json::error_handler_t::replace) + "\n");  // paths need not be UTF-8
     files.stage(dir + "error_curve.png", error_curve_png);
     files.stage(dir + "views.png", views_png);
     files.stage(dir + "slices.png", slices_png);

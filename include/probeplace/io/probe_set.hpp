@@ -116,11 +116,13 @@ struct JsonReader {
     static std::string show(const nlohmann::json& j) {
         if (j.is_array()) return "an array of " + std::to_string(j.size()) + " values";
         if (j.is_object()) return "an object of " + std::to_string(j.size()) + " keys";
+        // Cutting a string can split a UTF-8 sequence: such bytes are shown as U+FFFD.
+        constexpr auto kReplace = nlohmann::json::error_handler_t::replace;
         if (j.is_string()) {
             const std::string& v = j.get_ref<const std::string&>();
-            return nlohmann::json(v.size() > 40 ? v.substr(0, 40) + "..." : v).dump();
+            return nlohmann::json(v.size() > 40 ? v.substr(0, 40) + "..." : v).dump(-1, ' ', false, kReplace);
         }
-        return j.dump();
+        return j.dump(-1, ' ', false, kReplace);
     }
     /// A finite number that a float holds (coefficients and positions are floats).
     float number(const nlohmann::json& j, const std::string& pointer) const {
