@@ -4,8 +4,9 @@
 //   probeplace error PROBES.json --reference DENSE.json [options]
 //   probeplace synth -o OUT.json [options]      (an analytic dense set, for demos and tests)
 //   probeplace run [SCENE.json | --builtin NAME] --out DIR [options]   (the pipeline, run.cpp)
-// Every output is written through a temporary file and a rename: on failure nothing is left
-// behind and an older file stays untouched.
+// A command's outputs are one transaction (pp::OutputFiles): declared before any work, written to
+// temporaries and renamed together, so an error or a signal leaves nothing behind and every
+// older file untouched.
 #include "common.hpp"
 
 #include <probeplace/io/points.hpp>
@@ -26,7 +27,6 @@
 namespace {
 using namespace probeplace_cli;
 using pp::PointSet;
-
 
 PointSet read_points(const std::string& path, const std::string& encoding) {
     return pp::parse_points(pp::read_file(path), path, encoding);
