@@ -95,7 +95,6 @@ TEST(Hostile, JsonReadersRefuseDeepNestingAndValuesPastFloatRange) {
     write("deep_scene.json", R"({"builtin": "cornell-box", "lights": )" + deep(5000) + "}");
     write("deep_positions.json", R"({"positions": )" + deep(5000) + "}");
     std::string text = read_file(dense());
-    const std::string big = text;
     const auto replace_first_number = [](std::string s, const std::string& key, const std::string& value) {
         const std::size_t k = s.find("\"" + key + "\"");
         std::size_t i = s.find_first_of("-0123456789", s.find('[', k) + 1);
@@ -126,7 +125,6 @@ TEST(Hostile, JsonReadersRefuseDeepNestingAndValuesPastFloatRange) {
         {"string cut inside UTF-8", "evaluate " + dense() + " --points " + at("utf8_cut.json") + o, "utf8_cut.json: /format: expected"},
         {"points format 5", "evaluate " + dense() + " --points " + at("format_5.json") + o, "format_5.json: /format: expected"},
     });
-    (void)big;
 }
 
 TEST(Hostile, OptionsOutOfRangeAreRefusedByName) {

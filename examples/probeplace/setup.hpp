@@ -10,7 +10,6 @@
 #include <probeplace/vdb/placement.hpp>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <map>
 #include <sys/stat.h>
