@@ -17,6 +17,7 @@
 #include <dirent.h>
 
 #include "probeplace/io/probe_set.hpp"
+#include "probeplace/scene.hpp"
 #include "probeplace/vdb.hpp"
 
 using namespace probeplace;
@@ -365,4 +366,42 @@ TEST(Hostile, VdbReadersRefuseDamagedFilesAndNonFiniteValues) {
     // not crash: it either reads a set (then checked like any other) or refuses with exit 2.
     const Result r = tool("simplify " + at("flipped.vdb") + o);
     EXPECT_TRUE(r.code == 0 || r.code == 2) << r.code << " " << r.err;
+}
+
+// The resource guard: a request that cannot fit is refused in milliseconds, naming the option
+// that asked for it and the limit, before any stage allocates; the limit is an option.
+TEST(Hostile, RequestsPastTheResourceBudgetAreRefusedByOption) {
+    const std::string run = "run --builtin two-rooms --out " + at("out") + " ";
+    refused({
+        {"--spacing 0.001", run + "--spacing 0.001", "placing about 9.771e+10 probes (--spacing 0.001) needs about"},
+        {"--spacing 0.02", run + "--spacing 0.02", "past the limit of 4 GB; change the request, or raise the limit with --memory-limit GB"},
+        {"--eps 4e9", run + "--eps 4000000000", "--eps 4000000000 and --validation-eps 2000 needs about"},
+        {"--validation-eps 4e9", run + "--validation-eps 4000000000", "--validation-eps 4000000000 needs about"},
+        {"--samples 1e9", run + "--samples 1000000000 --bounces 10", "(--samples, --bake-quality, --bounces) takes at least"},
+        {"--time-limit", run + "--time-limit 0.001", "past the limit of 3.6 s; change the request, or raise the limit with --time-limit HOURS"},
+        {"--memory-limit on run", run + "--memory-limit 0.001", "needs about"},
+        {"--memory-limit on simplify", "simplify " + dense() + " -o " + at("out/o.json") + " --memory-limit 0.00001",
+         "dense.json: simplifying 48 probes with 200 EPs needs about"},
+        // The distance field is built over the probe volume, not the whole scene: a huge
+        // surface-distance culls every probe (a clear error) instead of running for minutes.
+        {"--surface-distance 1e9", run + "--surface-distance 1e9", "only 0 probes are left after culling at --surface-distance 1e+09"},
+    });
+}
+
+// A face line that claims more vertices than the rest of the file holds (the fuzzer's finding:
+// OpenMesh allocates the count first): refused by our check, naming the line.
+TEST(Hostile, OffFaceCountsPastTheFileAreRefusedBeforeOpenMesh) {
+    write("face_count.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n333333333333333333333333333333 0 1 2\n");
+    write("face_count.json", R"({"meshes": [{"file": "face_count.off"}]})");
+    write("face_big.off", "OFF\n3 1 0\n# comment\n0 0 0\n1 0 0\n\n0 1 0\n3000000 0 1 2\n");
+    write("face_big.json", R"({"meshes": [{"file": "face_big.off"}]})");
+    const std::string run = "run --out " + at("out") + " ";
+    refused({
+        {"30-digit face count", run + at("face_count.json"), "face_count.off: line 6: a face of 333333333333333333333333333333 vertices, more than the"},
+        {"face count past the file", run + at("face_big.json"), "face_big.off: line 8: a face of 3000000 vertices"},
+    });
+    // A good OFF still loads.
+    write("good.off", "OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n3 0 2 3\n");
+    Scene s;
+    EXPECT_EQ(load_mesh(at("good.off"), s).triangles, 2u);
 }

@@ -228,3 +228,54 @@ TEST(Placement, BadInputGivesClearErrorsOrWarnings) {
     ASSERT_EQ(kept.size(), 1u);
     EXPECT_EQ(kept[0], glm::vec3(0.1f));
 }
+
+// The field built over a region (the probe and EP volumes) from the triangles clipped to it
+// must equal, inside the region, the brute-force distance at voxel centres within the band,
+// including for triangles that cross the region's boundary; and it must hold far fewer voxels
+// than the field of the whole scene when the scene extends far beyond the region.
+TEST(Placement, DistanceFieldOverARegionIsExactInsideItAndBoundedByIt) {
+    Scene s = builtin_scene("cornell-box");
+    // A large tilted plate far beyond the box, crossing the region's margin: mostly outside.
+    const std::uint32_t m = s.add_material(Material{});
+    const std::uint32_t a = s.add_vertex({-40.0f, -0.5f, -40.0f}), b = s.add_vertex({40.0f, 0.3f, -40.0f}),
+                        c = s.add_vertex({0.0f, -0.1f, 40.0f});
+    s.add_triangle(a, b, c, m);
+    const std::vector<PlacementBox> region{{glm::vec3(0.1f, 0.1f, 0.1f), glm::vec3(0.6f, 0.5f, 0.7f)}};
+    const double voxel = 0.04, band = 0.25;
+    const DistanceField whole = scene_distance_field(s, voxel, band);
+    const DistanceField clipped = scene_distance_field(s, voxel, band, &region);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    int near = 0;
+    for (int i = 0; i < 3000; ++i) {
+        const glm::dvec3 lo(region[0].min), hi(region[0].max);
+        const glm::dvec3 p = lo + glm::dvec3(u(rng), u(rng), u(rng)) * (hi - lo);
+        const double truth = std::min(band, distance_to_scene(s, p));
+        near += truth < band;
+        ASSERT_NEAR(clipped.distance(p), whole.distance(p), 1e-5) << p.x << " " << p.y << " " << p.z;
+        ASSERT_LE(clipped.lower_bound(p), truth + 1e-5);
+        ASSERT_NEAR(clipped.lower_bound(p), whole.lower_bound(p), 1e-5);
+    }
+    EXPECT_GT(near, 300);  // the test looks where surfaces are
+    // Voxel centres inside the region within the band are exact (mesh-to-volume's promise).
+    auto accessor = clipped.grid()->getConstAccessor();
+    int checked = 0;
+    for (int i = 3; i <= 15; ++i)
+        for (int j = 3; j <= 12; ++j)
+            for (int k = 3; k <= 17; ++k) {
+                const glm::dvec3 p(i * voxel, j * voxel, k * voxel);
+                const double truth = distance_to_scene(s, p);
+                if (truth > band - 2 * voxel) continue;
+                ASSERT_NEAR(accessor.getValue(openvdb::Coord(i, j, k)), truth, 1e-4);
+                ++checked;
+            }
+    EXPECT_GT(checked, 200);
+    EXPECT_LT(clipped.grid()->activeVoxelCount() * 4, whole.grid()->activeVoxelCount());
+    // The estimate the resource guard uses is within a factor of two of the real count.
+    for (const auto& [estimate, actual] :
+         {std::pair<double, double>{distance_field_voxels(s, voxel, band, &region), double(clipped.grid()->activeVoxelCount())},
+          {distance_field_voxels(s, voxel, band), double(whole.grid()->activeVoxelCount())}}) {
+        EXPECT_GE(estimate, 0.5 * actual);
+        EXPECT_LE(estimate, 2.0 * actual);
+    }
+}

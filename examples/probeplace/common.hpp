@@ -31,6 +31,7 @@ struct Options {
     double target_fraction = 0.0, tolerance = 3.0;
     std::string connectivity = "delaunay", strategy = "queue", mode = "eager";
     unsigned threads = 0;  // simplify: 0 = all cores (the result is the same for any count)
+    double memory_limit_gb = 4.0;  // the resource guard and the decoders' limit (core/budget.hpp)
     // synth
     std::string grid = "8,4,8", encoding = "sh3";
     std::size_t point_count = 512;
@@ -51,9 +52,22 @@ inline unsigned thread_count(unsigned requested) {
 inline bool is_vdb(const std::string& path) {
     return path.size() >= 4 && path.compare(path.size() - 4, 4, ".vdb") == 0;
 }
+/// The resource guard's budget from --memory-limit GB and --time-limit HOURS.
+inline pp::ResourceBudget budget_of(double memory_gb, double hours) {
+    pp::ResourceBudget b;
+    b.memory_bytes = memory_gb * 1e9;
+    b.seconds = hours * 3600.0;
+    return b;
+}
+/// The decoders' limit (io/sandbox.hpp): the same memory budget.
+inline pp::DecodeLimits decode_limits(double memory_gb) {
+    pp::DecodeLimits d;
+    d.memory_bytes = static_cast<std::uint64_t>(memory_gb * 1e9);
+    return d;
+}
 /// Probe sets are JSON (text) or .vdb (binary), by extension.
-inline pp::ProbeSet read_probes(const std::string& path) {
-    return is_vdb(path) ? pp::read_probe_set_vdb(path) : pp::read_probe_set(path);
+inline pp::ProbeSet read_probes(const std::string& path, const pp::DecodeLimits& limits = {}) {
+    return is_vdb(path) ? pp::read_probe_set_vdb(path, limits) : pp::read_probe_set(path);
 }
 
 inline double seconds_since(std::chrono::steady_clock::time_point t0) {
@@ -204,6 +218,7 @@ struct RunOptions {
     int samples = 0, bounces = -1;      // overrides of the scene's bake settings
     std::uint64_t seed = 1;
     unsigned threads = 0;               // 0: all cores
+    double memory_limit_gb = 4.0, time_limit_hours = 24.0;  // the resource guard (core/budget.hpp)
 };
 int run_pipeline(const RunOptions& options);
 

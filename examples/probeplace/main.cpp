@@ -121,7 +121,7 @@ int evaluate(const Options& o, const pp::ProbeSet& in, pp::OutputFiles& files) {
 
 template <class E, class C>
 int error(const Options& o, const pp::ProbeSet& in) {
-    const pp::ProbeSet dense = read_probes(o.reference);
+    const pp::ProbeSet dense = read_probes(o.reference, decode_limits(o.memory_limit_gb));
     if (dense.encoding != in.encoding)
         throw pp::InputError(o.reference + ": /encoding: is \"" + dense.encoding + "\" but " + o.input + " is \"" + in.encoding + "\"");
     if (dense.evaluation_points.empty())
@@ -157,9 +157,16 @@ int run_on_probes(const std::string& command, const Options& o) {
     pp::OutputFiles files(inputs);
     if (command != "error") files.declare(o.output, "-o");
     if (command == "simplify" && !o.report.empty()) files.declare(o.report, "--report");
-    const pp::ProbeSet in = read_probes(o.input);
+    const pp::ProbeSet in = read_probes(o.input, decode_limits(o.memory_limit_gb));
     const double read_seconds = seconds_since(t0);
-    if (command == "simplify") return simplify(o, in, read_seconds, files);
+    if (command == "simplify") {
+        pp::require_memory(budget_of(o.memory_limit_gb, 24.0),
+                           o.input + ": simplifying " + std::to_string(in.positions.size()) + " probes with " +
+                               std::to_string(in.evaluation_points.size()) + " EPs",
+                           pp::estimate::simplify_bytes(double(in.positions.size()), double(in.evaluation_points.size()),
+                                                        double(in.row())));
+        return simplify(o, in, read_seconds, files);
+    }
     return pp::with_encoding(in.encoding, [&](auto encoding) {
         return pp::with_connectivity(pp::ConnectivityChoice::parse(o.connectivity, "--connectivity"), [&](auto connectivity) {
             using E = typename decltype(encoding)::type;
@@ -316,6 +323,10 @@ int main(int argc, char** argv) {
     error_cmd->add_option("--reference", o.reference, "dense probe set with evaluation_points")->required();
     add_metric_options(error_cmd, o);
 
+    for (CLI::App* command : {simplify_cmd, evaluate_cmd, error_cmd})
+        command->add_option("--memory-limit", o.memory_limit_gb, "GB of memory a request may take (estimated before work)")
+            ->capture_default_str()->check(number_in(0, kHuge, true));
+
     auto* synth_cmd = app.add_subcommand("synth", "write a dense probe set of the analytic synthetic room");
     synth_cmd->add_option("-o,--output", o.output, "output probe set")->required();
     synth_cmd->add_option("--grid", o.grid, "probe grid NX,NY,NZ")->capture_default_str();
@@ -350,6 +361,10 @@ int main(int argc, char** argv) {
     run_cmd->add_option("--bounces", r.bounces, "bounces (overrides the scene's)")->check(integer_in(0, 64));
     run_cmd->add_option("--seed", r.seed, "seed of placement, EPs and bake")->capture_default_str();
     run_cmd->add_option("--threads", r.threads, "threads (0: all cores)")->capture_default_str()->check(integer_in(0, kMaxThreads));
+    run_cmd->add_option("--memory-limit", r.memory_limit_gb, "GB of memory one stage may take (estimated before work)")
+        ->capture_default_str()->check(number_in(0, kHuge, true));
+    run_cmd->add_option("--time-limit", r.time_limit_hours, "hours one stage may take (a lower bound, estimated before work)")
+        ->capture_default_str()->check(number_in(0, kHuge, true));
 
     try {
         app.parse(argc, argv);

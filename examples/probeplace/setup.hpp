@@ -79,6 +79,22 @@ struct Setup {
 };
 
 
+/// The scene's bake settings with the run's overrides (--bake-quality, --samples, --bounces).
+inline pp::BakeSettings bake_settings(const RunOptions& o, const pp::Scene& scene) {
+    pp::BakeSettings settings = scene.bake;
+    settings.samples = o.samples > 0 ? o.samples : o.quality == "draft" ? 4096 : o.quality == "high" ? 131072 : settings.samples;
+    if (o.bounces >= 0) settings.bounces = o.bounces;
+    settings.seed = o.seed;
+    settings.virtual_offset = o.virtual_offset;
+    return settings;
+}
+
+inline std::string number_text(double v) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%.4g", v);
+    return text;
+}
+
 /// --walkable-band as LO,HI with 0 <= LO < HI.
 inline std::vector<double> walkable_band(const RunOptions& o) {
     const std::vector<double> band = comma_numbers(o.walkable_band, 2, "--walkable-band", "LO,HI");
@@ -135,7 +151,7 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     } else if (!o.builtin.empty()) {
         s.scene = pp::builtin_scene(o.builtin);
     } else {
-        pp::LoadedScene loaded = pp::read_scene(o.scene_file);
+        pp::LoadedScene loaded = pp::read_scene(o.scene_file, decode_limits(o.memory_limit_gb));
         s.scene = std::move(loaded.scene);
         s.warnings = loaded.warnings;
     }
@@ -160,23 +176,42 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     s.spacing = o.spacing > 0 ? o.spacing : std::cbrt(box_volume(s.volumes) / 1000.0);
     s.surface_distance = o.surface_distance > 0 ? o.surface_distance : 0.25 * s.spacing;
     if (o.placement == "user" && o.positions_file.empty()) throw pp::InputError("--placement user needs --positions FILE");
+    // The resource guard (core/budget.hpp): every stage's cost from the numbers that set it,
+    // before the stage allocates anything.
+    const pp::ResourceBudget budget = budget_of(o.memory_limit_gb, o.time_limit_hours);
+    const double row = 3.0 * pp::coefficient_count(o.encoding);
+    const std::string spacing_text = (o.spacing > 0 ? "--spacing " : "the default spacing ") + number_text(s.spacing);
+    const pp::BakeSettings bake = bake_settings(o, s.scene);
+    const auto require_probes = [&](double n, const std::string& origin) {
+        pp::require_memory(budget, "placing about " + number_text(n) + " probes (" + origin + ")",
+                           pp::estimate::placement_bytes(n) + pp::estimate::simplify_bytes(n, 0.0, row));
+        pp::require_time(budget,
+                         "baking about " + number_text(n) + " probes (" + origin + ") at " + std::to_string(bake.samples) +
+                             " samples and " + std::to_string(bake.bounces) + " bounces (--samples, --bake-quality, --bounces)",
+                         pp::estimate::bake_seconds(n, bake.samples, bake.bounces, thread_count(o.threads)));
+    };
+    if (o.placement != "user")
+        require_probes(o.placement == "poisson" ? pp::estimate::poisson_points(s.volumes, s.spacing)
+                                                : pp::estimate::grid_points(s.volumes, s.spacing),
+                       spacing_text);
+    {
+        const double eps = double(o.eps) + double(o.validation_eps);
+        pp::require_memory(budget, "--eps " + std::to_string(o.eps) + " and --validation-eps " + std::to_string(o.validation_eps),
+                           pp::estimate::simplify_bytes(0.0, eps, row));
+        pp::require_time(budget, "the ground truth at --validation-eps " + std::to_string(o.validation_eps),
+                         pp::estimate::bake_seconds(double(o.validation_eps), bake.samples, bake.bounces, thread_count(o.threads)));
+    }
     std::vector<glm::vec3> dense = o.placement == "grid"       ? pp::place_grid(s.volumes, s.spacing)
                                    : o.placement == "jittered" ? pp::place_jittered_grid(s.volumes, s.spacing, 1.0, o.seed)
                                    : o.placement == "poisson"  ? pp::place_poisson_disk(s.volumes, s.spacing, o.seed)
                                                                : pp::read_positions(o.positions_file);
-    const double voxel = std::min(s.spacing, 4.0 * s.surface_distance) / 4.0;
-    const pp::DistanceField field = pp::scene_distance_field(s.scene, voxel, s.surface_distance + 4.0 * voxel * std::sqrt(3.0));
-    pp::CullReport culled;
-    dense = pp::cull_probes(dense, field, s.surface_distance, o.offset_probes, culled, &s.volumes);
-    if (dense.size() < 5)
-        throw pp::InputError(scene_source + ": /probe_volumes: only " + std::to_string(dense.size()) +
-                             " probes are left after culling at --surface-distance " + std::to_string(s.surface_distance) +
-                             " (at least 5 are needed); use a smaller --spacing or --surface-distance");
-    s.placement = {{"strategy", o.placement}, {"spacing", s.spacing}, {"placed", culled.input}, {"kept", culled.kept},
-                   {"moved", culled.moved}, {"dropped_near_surface", culled.dropped_near_surface},
-                   {"surface_distance", s.surface_distance}};
+    if (o.placement == "user") require_probes(double(dense.size()), "--positions " + o.positions_file);
+    pp::require_memory(budget, "simplifying about " + number_text(double(dense.size())) + " probes with " +
+                                   std::to_string(o.eps) + " EPs",
+                       pp::estimate::simplify_bytes(double(dense.size()), double(o.eps), row));
 
     pp::OccupancySettings occupancy;
+    const double voxel = std::min(s.spacing, 4.0 * s.surface_distance) / 4.0;
     occupancy.voxel_size = std::max(voxel, 0.25 * s.spacing);
     occupancy.clearance = s.surface_distance;
     if (o.ep_source == "walkable") {
@@ -192,6 +227,31 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     }
     auto ep_volumes = s.scene.evaluation_volumes.empty() ? s.volumes
                                                          : pp::volumes_in_scene(s.scene.evaluation_volumes, s.scene.bounds(), s.warnings);
+    pp::require_time(budget, "the EP occupancy at voxel " + number_text(occupancy.voxel_size) + " (from " + spacing_text + ")",
+                     pp::estimate::box_voxels(ep_volumes, occupancy.voxel_size) / 2e8);
+    // The distance field covers the probe and EP volumes (and, for walkable EPs, the columns
+    // below them that reach down to floors), not every surface of the scene.
+    std::vector<pp::PlacementBox> region = s.volumes;
+    for (pp::PlacementBox b : ep_volumes) {
+        if (o.ep_source == "walkable") b.min.y -= static_cast<float>(occupancy.band_max);
+        region.push_back(b);
+    }
+    const double band = s.surface_distance + 4.0 * voxel * std::sqrt(3.0);
+    pp::require_memory(budget,
+                       "the distance field at voxel " + number_text(voxel) + " (from " + spacing_text +
+                           (o.surface_distance > 0 ? " and --surface-distance " + number_text(s.surface_distance) : "") + ")",
+                       pp::estimate::distance_field_bytes(pp::distance_field_voxels(s.scene, voxel, band, &region)));
+    const pp::DistanceField field = pp::scene_distance_field(s.scene, voxel, band, &region);
+    pp::CullReport culled;
+    dense = pp::cull_probes(dense, field, s.surface_distance, o.offset_probes, culled, &s.volumes);
+    if (dense.size() < 5)
+        throw pp::InputError(scene_source + ": /probe_volumes: only " + std::to_string(dense.size()) +
+                             " probes are left after culling at --surface-distance " + number_text(s.surface_distance) +
+                             " (at least 5 are needed); use a smaller --spacing or --surface-distance");
+    s.placement = {{"strategy", o.placement}, {"spacing", s.spacing}, {"placed", culled.input}, {"kept", culled.kept},
+                   {"moved", culled.moved}, {"dropped_near_surface", culled.dropped_near_surface},
+                   {"surface_distance", s.surface_distance}};
+
     const auto mask = pp::evaluation_occupancy(s.scene, field, ep_volumes, occupancy);
     // The unsigned distance field cannot tell the inside of a closed object from free space; the
     // bake's back-face validity can. Scatter, drop EPs inside geometry, and top up from new seeds.
@@ -229,11 +289,7 @@ template <class E>
 void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
     const std::vector<glm::vec3> dense = s.placed;
     const std::vector<glm::vec3> eps = s.dense.evaluation_points;
-    pp::BakeSettings settings = s.scene.bake;
-    settings.samples = o.samples > 0 ? o.samples : o.quality == "draft" ? 4096 : o.quality == "high" ? 131072 : settings.samples;
-    if (o.bounces >= 0) settings.bounces = o.bounces;
-    settings.seed = o.seed;
-    settings.virtual_offset = o.virtual_offset;
+    pp::BakeSettings settings = bake_settings(o, s.scene);
     pp::EmbreeDevice device;
     pp::EmbreeScene embree(device, s.scene);
     pp::PathTracer tracer(s.scene, embree);

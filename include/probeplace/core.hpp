@@ -4,6 +4,7 @@
 #pragma once
 
 #include "probeplace/core/error.hpp"
+#include "probeplace/core/budget.hpp"
 #include "probeplace/core/directions.hpp"
 #include "probeplace/core/encodings.hpp"
 #include "probeplace/core/metric.hpp"

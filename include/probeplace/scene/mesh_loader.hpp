@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -30,6 +31,7 @@
 #include <glm/vec4.hpp>
 
 #include "probeplace/core/error.hpp"
+#include "probeplace/io/sandbox.hpp"
 #include "probeplace/scene/obj_materials.hpp"
 #include "probeplace/scene/scene.hpp"
 
@@ -117,6 +119,7 @@ inline void check_mesh_header(const std::string& path, const std::string& ext) {
         }
         std::vector<long long> counts;
         std::string rest = line.substr(line.find(keyword) + keyword.size());
+        std::uint64_t header_lines = 1;
         do {
             rest = rest.substr(0, rest.find('#'));
             for (const char c : rest)  // OpenMesh and istream disagree on other control characters
@@ -130,9 +133,37 @@ inline void check_mesh_header(const std::string& path, const std::string& ext) {
                 if (*end != '\0' || v < 0) refuse("the OFF header's counts are not non-negative integers: '" + word.substr(0, 40) + "'");
                 counts.push_back(v);
             }
-        } while (counts.size() < 3 && std::getline(in, rest));
+        } while (counts.size() < 3 && std::getline(in, rest) && ++header_lines);
         if (counts.size() < 3) refuse("the OFF header has no vertex, face and edge counts");
         too_many(static_cast<std::uint64_t>(counts[0]) + static_cast<std::uint64_t>(counts[1]), "vertices and faces");
+        // The body: OpenMesh allocates each face's vertex count before reading the indices. A
+        // face of n vertices needs at least 2n more bytes ("i "), so a count past that is a lie.
+        // Vertex lines are skipped by count (one per line, as the format has them); the bound
+        // holds wherever the faces start, so an unusual layout is left to OpenMesh.
+        std::uint64_t vertex_lines = static_cast<std::uint64_t>(counts[0]), number = 0;
+        while (std::getline(in, line)) {
+            ++number;
+            const auto first = line.find_first_not_of(" \t\r");
+            if (first == std::string::npos || line[first] == '#') continue;
+            if (vertex_lines > 0) {
+                --vertex_lines;
+                continue;
+            }
+            const char* begin = line.c_str() + first;
+            char* end = nullptr;
+            errno = 0;
+            const unsigned long long n = std::strtoull(begin, &end, 10);
+            if (end == begin || (*end != ' ' && *end != '\t' && *end != '\0' && *end != '\r')) continue;
+            // Bytes from the end of the count to the end of the file.
+            const std::int64_t next_line = in.eof() ? static_cast<std::int64_t>(size) : static_cast<std::int64_t>(in.tellg());
+            const std::uint64_t left = static_cast<std::uint64_t>(
+                std::max<std::int64_t>(0, static_cast<std::int64_t>(size) - next_line + static_cast<std::int64_t>(line.size()) -
+                                              static_cast<std::int64_t>(end - line.c_str())));
+            if (errno == ERANGE || n > left / 2)
+                refuse("line " + std::to_string(header_lines + number) + ": a face of " +
+                       line.substr(first, static_cast<std::size_t>(end - begin)).substr(0, 40) + " vertices, more than the " +
+                       std::to_string(left) + " bytes left in the file can hold");
+        }
     } else if (ext == "stl") {
         char head[84] = {};
         in.read(head, sizeof head);
@@ -161,15 +192,10 @@ struct MeshLoadReport {
     std::vector<std::string> warnings;
 };
 
-/// Appends the mesh at `path` to `scene`, with positions mapped by `transform`. Throws FileError
-/// naming the file (and line, for OBJ) when the file is missing, malformed or has no faces.
-inline MeshLoadReport load_mesh(const std::string& path, Scene& scene,
-                                const glm::mat4& transform = glm::mat4(1.0f)) {
-    const std::string ext = detail::lower_extension(path);
-    if (ext != "obj" && ext != "ply" && ext != "off" && ext != "stl" && ext != "om")
-        throw FileError(path + ": unsupported mesh format '." + ext + "' (use obj, ply, off, stl or om)");
-    if (!detail::file_exists(path)) throw FileError(path + ": cannot open for reading");
-
+namespace detail {
+/// load_mesh's decoding, in whatever process runs it: our checks, OpenMesh, then the faces.
+inline MeshLoadReport load_mesh_here(const std::string& path, const std::string& ext, Scene& scene,
+                                     const glm::mat4& transform) {
     detail::check_mesh_header(path, ext);
     MeshLoadReport report;
     ObjScan scan;
@@ -258,6 +284,62 @@ inline MeshLoadReport load_mesh(const std::string& path, Scene& scene,
             ++report.triangles;
         }
     }
+    return report;
+}
+}  // namespace detail
+
+/// Appends the mesh at `path` to `scene`, with positions mapped by `transform`. Throws FileError
+/// naming the file (and line, for OBJ) when the file is missing, malformed or has no faces.
+/// OpenMesh decodes the file in a child process under `limits` (see io/sandbox.hpp): a file
+/// that makes it crash, loop or allocate past the limit is refused with an InputError.
+inline MeshLoadReport load_mesh(const std::string& path, Scene& scene, const glm::mat4& transform = glm::mat4(1.0f),
+                                const DecodeLimits& limits = {}) {
+    const std::string ext = detail::lower_extension(path);
+    if (ext != "obj" && ext != "ply" && ext != "off" && ext != "stl" && ext != "om")
+        throw FileError(path + ": unsupported mesh format '." + ext + "' (use obj, ply, off, stl or om)");
+    if (!detail::file_exists(path)) throw FileError(path + ": cannot open for reading");
+    const std::string bytes = decode_isolated(path, "OpenMesh", limits, [&] {
+        Scene part;
+        const MeshLoadReport r = detail::load_mesh_here(path, ext, part, transform);
+        detail::ByteWriter out;
+        out.values(part.vertices);
+        out.values(part.triangles);
+        out.values(part.triangle_material);
+        out.value(static_cast<std::uint64_t>(part.materials.size()));
+        for (const Material& m : part.materials) {
+            out.text(m.name);
+            out.value(m.albedo);
+            out.value(m.emission);
+        }
+        out.value(static_cast<std::uint64_t>(r.faces));
+        out.value(static_cast<std::uint64_t>(r.triangles));
+        out.value(static_cast<std::uint64_t>(r.warnings.size()));
+        for (const std::string& w : r.warnings) out.text(w);
+        return out.take();
+    });
+    detail::ByteReader in(bytes);
+    const auto vertices = in.values<glm::vec3>();
+    const auto triangles = in.values<glm::uvec3>();
+    const auto materials_of = in.values<std::uint32_t>();
+    const std::uint32_t first_vertex = static_cast<std::uint32_t>(scene.vertices.size());
+    const std::uint32_t first_material = static_cast<std::uint32_t>(scene.materials.size());
+    const std::uint64_t materials = in.value<std::uint64_t>();
+    for (std::uint64_t i = 0; i < materials; ++i) {
+        Material m;
+        m.name = in.text();
+        m.albedo = in.value<glm::vec3>();
+        m.emission = in.value<glm::vec3>();
+        scene.add_material(m);
+    }
+    scene.vertices.insert(scene.vertices.end(), vertices.begin(), vertices.end());
+    for (std::size_t t = 0; t < triangles.size(); ++t)
+        scene.add_triangle(first_vertex + triangles[t].x, first_vertex + triangles[t].y, first_vertex + triangles[t].z,
+                           first_material + materials_of[t]);
+    MeshLoadReport report;
+    report.faces = static_cast<std::size_t>(in.value<std::uint64_t>());
+    report.triangles = static_cast<std::size_t>(in.value<std::uint64_t>());
+    const std::uint64_t warnings = in.value<std::uint64_t>();
+    for (std::uint64_t i = 0; i < warnings; ++i) report.warnings.push_back(in.text());
     return report;
 }
 

@@ -161,7 +161,8 @@ inline void parse_bake_settings(const JsonReader& r, const nlohmann::json& b, co
 }  // namespace detail
 
 /// Parses a scene description. `file` names it in errors; mesh paths are relative to `folder`.
-inline LoadedScene parse_scene(const std::string& text, const std::string& file, const std::string& folder) {
+inline LoadedScene parse_scene(const std::string& text, const std::string& file, const std::string& folder,
+                               const DecodeLimits& limits = {}) {
     detail::JsonReader r{file};
     nlohmann::json j = r.parse(text);
     r.only_keys(j, "", {"format", "name", "builtin", "unit_scale", "meshes", "lights", "sky", "probe_volumes",
@@ -195,7 +196,7 @@ inline LoadedScene parse_scene(const std::string& text, const std::string& file,
             const glm::mat4 transform =
                 detail::mesh_transform(r, m, p) * glm::scale(glm::mat4(1.0f), glm::vec3(unit_scale));
             try {
-                auto report = load_mesh(path, s, transform);
+                auto report = load_mesh(path, s, transform, limits);
                 for (auto& w : report.warnings) out.warnings.push_back(std::move(w));
             } catch (const FileError& e) {
                 throw FileError(file + ": " + p + "/file: " + e.what());
@@ -242,8 +243,8 @@ inline LoadedScene parse_scene(const std::string& text, const std::string& file,
 }
 
 /// Reads a scene description file (see parse_scene).
-inline LoadedScene read_scene(const std::string& path) {
-    return parse_scene(read_file(path), path, detail::folder_of(path));
+inline LoadedScene read_scene(const std::string& path, const DecodeLimits& limits = {}) {
+    return parse_scene(read_file(path), path, detail::folder_of(path), limits);
 }
 
 }  // namespace probeplace

@@ -11,12 +11,15 @@
 #include <cmath>
 #include <cstdint>
 #include <random>
+#include <sstream>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include <glm/geometric.hpp>
 #include <openvdb/openvdb.h>
 
+#include "probeplace/core/budget.hpp"
 #include "probeplace/core/error.hpp"
 #include "probeplace/core/placement.hpp"
 #include "probeplace/scene/scene.hpp"
@@ -117,7 +120,18 @@ struct OccupancySettings {
 
 /// The unsigned distance field of the scene's triangles at `voxel_size`, exact at voxel centres
 /// within `band` world units of a triangle. InputError for a non-positive voxel size or band.
-PROBEPLACE_VDB_INLINE DistanceField scene_distance_field(const Scene& scene, double voxel_size, double band);
+/// With `region`, the field is built only from the triangles' parts inside the region's boxes
+/// grown by the band (and two voxels): exact everywhere inside the boxes, and bounded in size by
+/// them rather than by the whole scene (a level with a far-off terrain costs what the probe
+/// volumes cover). Outside the boxes it may read "far" where a surface is near.
+PROBEPLACE_VDB_INLINE DistanceField scene_distance_field(const Scene& scene, double voxel_size, double band,
+                                                         const std::vector<PlacementBox>* region = nullptr);
+
+/// The active voxels scene_distance_field will make (about: the clipped surface area times the
+/// band's thickness, at most the grown region's voxels), for the resource guard
+/// (core/budget.hpp: estimate::distance_field_bytes).
+PROBEPLACE_VDB_INLINE double distance_field_voxels(const Scene& scene, double voxel_size, double band,
+                                                   const std::vector<PlacementBox>* region = nullptr);
 
 /// Keeps the probes at least `min_distance` from every triangle, judged by the field's guaranteed
 /// lower bound (so every kept probe truly is that far). With `move`, a probe that is too close is
@@ -136,7 +150,7 @@ PROBEPLACE_VDB_INLINE std::vector<PlacementBox> volumes_in_scene(const std::vect
 
 /// The first BoolGrid or MaskGrid in a .vdb file, as a MaskGrid. FileError naming the file when it
 /// cannot be read or holds no such grid.
-PROBEPLACE_VDB_INLINE openvdb::MaskGrid::Ptr read_mask_grid(const std::string& path);
+PROBEPLACE_VDB_INLINE openvdb::MaskGrid::Ptr read_mask_grid(const std::string& path, const DecodeLimits& limits = {});
 
 /// The points whose voxel is active in `mask`.
 PROBEPLACE_VDB_INLINE std::vector<glm::vec3> inside_mask(const std::vector<glm::vec3>& points, const openvdb::MaskGrid& mask,
@@ -156,24 +170,166 @@ PROBEPLACE_VDB_INLINE std::vector<glm::vec3> scatter_points(const openvdb::MaskG
 }  // namespace probeplace
 
 #if PROBEPLACE_VDB_DEFINITIONS
+#include <openvdb/io/Stream.h>
 #include <openvdb/tools/MeshToVolume.h>
 #include <openvdb/tools/PointScatter.h>
 
 namespace probeplace {
 
-PROBEPLACE_VDB_INLINE DistanceField scene_distance_field(const Scene& scene, double voxel_size, double band) {
+namespace vdb_detail {
+/// The triangles (or their parts) inside the boxes grown by `margin`: a triangle inside a grown
+/// box is kept whole, one that crosses it is clipped to it (Sutherland-Hodgman against its six
+/// planes) and fan-triangulated. Every point of a triangle that lies in a grown box lies on a
+/// kept piece, so distances shorter than `margin` from points inside a box are unchanged.
+struct ClippedMesh {
+    std::vector<openvdb::Vec3s> points;
+    std::vector<openvdb::Vec3I> triangles;
+    double area = 0.0;
+
+    /// Length of the edges that only one triangle uses (the surface's open boundary and the
+    /// cuts of the clipping), for the field's size: the band around a surface is a slab of
+    /// 2 x band over its area plus half-cylinders along its boundary.
+    double boundary_length() const {
+        std::unordered_map<std::uint64_t, int> uses;
+        uses.reserve(triangles.size() * 3);
+        for (const auto& t : triangles)
+            for (int k = 0; k < 3; ++k) {
+                const std::uint64_t a = t[k], b = t[(k + 1) % 3];
+                ++uses[std::min(a, b) << 32 | std::max(a, b)];
+            }
+        double length = 0.0;
+        for (const auto& [key, n] : uses)
+            if (n == 1) length += (points[key >> 32] - points[key & 0xffffffffu]).length();
+        return length;
+    }
+};
+inline ClippedMesh clip_to_region(const Scene& scene, const std::vector<PlacementBox>* region, double margin) {
+    ClippedMesh out;
+    const auto area_of = [](const glm::dvec3& a, const glm::dvec3& b, const glm::dvec3& c) {
+        return 0.5 * glm::length(glm::cross(b - a, c - a));
+    };
+    if (!region) {
+        out.points.reserve(scene.vertices.size());
+        for (const auto& v : scene.vertices) out.points.emplace_back(v.x, v.y, v.z);
+        out.triangles.reserve(scene.triangles.size());
+        for (const auto& t : scene.triangles) {
+            out.triangles.emplace_back(t.x, t.y, t.z);
+            out.area += area_of(scene.vertices[t.x], scene.vertices[t.y], scene.vertices[t.z]);
+        }
+        return out;
+    }
+    std::vector<std::uint32_t> index(scene.vertices.size(), UINT32_MAX);  // kept whole: shared vertices
+    std::vector<glm::dvec3> polygon, next;
+    for (const auto& t : scene.triangles) {
+        const glm::dvec3 v[3] = {scene.vertices[t.x], scene.vertices[t.y], scene.vertices[t.z]};
+        const glm::dvec3 lo = glm::min(v[0], glm::min(v[1], v[2])), hi = glm::max(v[0], glm::max(v[1], v[2]));
+        for (const auto& b : *region) {
+            const glm::dvec3 blo = glm::dvec3(b.min) - margin, bhi = glm::dvec3(b.max) + margin;
+            if (lo.x > bhi.x || lo.y > bhi.y || lo.z > bhi.z || hi.x < blo.x || hi.y < blo.y || hi.z < blo.z) continue;
+            if (lo.x >= blo.x && lo.y >= blo.y && lo.z >= blo.z && hi.x <= bhi.x && hi.y <= bhi.y && hi.z <= bhi.z) {
+                std::uint32_t ids[3];
+                for (int k = 0; k < 3; ++k) {
+                    const std::uint32_t vi = t[k];
+                    if (index[vi] == UINT32_MAX) {
+                        index[vi] = static_cast<std::uint32_t>(out.points.size());
+                        out.points.emplace_back(scene.vertices[vi].x, scene.vertices[vi].y, scene.vertices[vi].z);
+                    }
+                    ids[k] = index[vi];
+                }
+                out.triangles.emplace_back(ids[0], ids[1], ids[2]);
+                out.area += area_of(v[0], v[1], v[2]);
+                break;  // whole inside one box: the other boxes add nothing
+            }
+            polygon.assign(v, v + 3);
+            for (int axis = 0; axis < 3 && !polygon.empty(); ++axis)
+                for (int side = 0; side < 2 && !polygon.empty(); ++side) {
+                    const double plane = side == 0 ? blo[axis] : bhi[axis];
+                    const auto inside = [&](const glm::dvec3& p) { return side == 0 ? p[axis] >= plane : p[axis] <= plane; };
+                    next.clear();
+                    for (std::size_t i = 0; i < polygon.size(); ++i) {
+                        const glm::dvec3& p = polygon[i];
+                        const glm::dvec3& q = polygon[(i + 1) % polygon.size()];
+                        if (inside(p)) next.push_back(p);
+                        if (inside(p) != inside(q)) {
+                            const double s = (plane - p[axis]) / (q[axis] - p[axis]);
+                            glm::dvec3 x = p + s * (q - p);
+                            x[axis] = plane;
+                            next.push_back(x);
+                        }
+                    }
+                    polygon.swap(next);
+                }
+            if (polygon.size() < 3) continue;
+            const std::uint32_t first = static_cast<std::uint32_t>(out.points.size());
+            for (const auto& p : polygon) out.points.emplace_back(float(p.x), float(p.y), float(p.z));
+            for (std::uint32_t k = 1; k + 1 < polygon.size(); ++k) {
+                out.triangles.emplace_back(first, first + k, first + k + 1);
+                out.area += area_of(polygon[0], polygon[k], polygon[k + 1]);
+            }
+        }
+    }
+    return out;
+}
+
+inline double region_margin(double voxel_size, double band) { return band + 2.0 * voxel_size; }
+
+/// The band the field is built with: no point of the region is farther from a surface than the
+/// diagonal of the box around the region and the surfaces, so a larger band
+/// (--surface-distance 1e9) would only make OpenVDB grow the narrow band into empty space.
+inline double band_reach(const ClippedMesh& mesh, const std::vector<PlacementBox>* region, double band, double voxel_size) {
+    if (!region || mesh.points.empty()) return band;
+    glm::dvec3 lo(mesh.points[0].x(), mesh.points[0].y(), mesh.points[0].z()), hi = lo;
+    for (const auto& p : mesh.points) {
+        lo = glm::min(lo, glm::dvec3(p.x(), p.y(), p.z()));
+        hi = glm::max(hi, glm::dvec3(p.x(), p.y(), p.z()));
+    }
+    for (const auto& b : *region) {
+        lo = glm::min(lo, glm::dvec3(b.min));
+        hi = glm::max(hi, glm::dvec3(b.max));
+    }
+    return std::min(band, glm::length(hi - lo) + voxel_size);
+}
+}  // namespace vdb_detail
+
+PROBEPLACE_VDB_INLINE double distance_field_voxels(const Scene& scene, double voxel_size, double band,
+                                                   const std::vector<PlacementBox>* region) {
+    if (!(voxel_size > 0.0) || !(band > 0.0)) return 0.0;
+    const double margin = vdb_detail::region_margin(voxel_size, band);
+    const vdb_detail::ClippedMesh mesh = vdb_detail::clip_to_region(scene, region, margin);
+    // The band's volume (Steiner's formula without the corner spheres): a slab of 2R over the
+    // area and half-cylinders of radius R along the open edges, R the band in whole voxels.
+    const double r = (std::ceil(vdb_detail::band_reach(mesh, region, band, voxel_size) / voxel_size) + 2.0) * voxel_size;
+    const double slab = (2.0 * r * mesh.area + 0.5 * std::acos(-1.0) * r * r * mesh.boundary_length()) /
+                        (voxel_size * voxel_size * voxel_size);
+    if (!region) return slab;
+    // At most every voxel of the grown boxes, cut to the scene's bounds grown by the band
+    // (nothing beyond the surfaces' band is stored).
+    Box bounds = scene.bounds();
+    std::vector<PlacementBox> grown;
+    for (const auto& b : *region) {
+        // The clipped pieces reach `margin` past the box; their band reaches r past them.
+        PlacementBox g{b.min - glm::vec3(static_cast<float>(margin + r)), b.max + glm::vec3(static_cast<float>(margin + r))};
+        if (!bounds.empty()) {
+            g.min = glm::max(g.min, bounds.min - glm::vec3(static_cast<float>(r)));
+            g.max = glm::min(g.max, bounds.max + glm::vec3(static_cast<float>(r)));
+        }
+        if (g.min.x < g.max.x && g.min.y < g.max.y && g.min.z < g.max.z) grown.push_back(g);
+    }
+    return std::min(slab, estimate::box_voxels(grown, voxel_size));
+}
+
+PROBEPLACE_VDB_INLINE DistanceField scene_distance_field(const Scene& scene, double voxel_size, double band,
+                                                         const std::vector<PlacementBox>* region) {
     if (!(voxel_size > 0.0)) throw InputError("distance field: voxel size must be positive, got " + std::to_string(voxel_size));
     if (!(band > 0.0)) throw InputError("distance field: band must be positive, got " + std::to_string(band));
     openvdb::initialize();
     const auto transform = openvdb::math::Transform::createLinearTransform(voxel_size);
-    std::vector<openvdb::Vec3s> points;
-    points.reserve(scene.vertices.size());
-    for (const auto& v : scene.vertices) points.emplace_back(v.x, v.y, v.z);
-    std::vector<openvdb::Vec3I> triangles;
-    triangles.reserve(scene.triangles.size());
-    for (const auto& t : scene.triangles) triangles.emplace_back(t.x, t.y, t.z);
+    vdb_detail::ClippedMesh mesh = vdb_detail::clip_to_region(scene, region, vdb_detail::region_margin(voxel_size, band));
+    std::vector<openvdb::Vec3s>& points = mesh.points;
+    std::vector<openvdb::Vec3I>& triangles = mesh.triangles;
     const std::vector<openvdb::Vec4I> quads;
-    const float band_voxels = static_cast<float>(std::ceil(band / voxel_size) + 2.0);
+    const double reach = vdb_detail::band_reach(mesh, region, band, voxel_size);
+    const float band_voxels = static_cast<float>(std::ceil(reach / voxel_size) + 2.0);
     openvdb::FloatGrid::Ptr grid;
     if (triangles.empty()) {
         grid = openvdb::FloatGrid::create(static_cast<float>(band));
@@ -247,21 +403,39 @@ PROBEPLACE_VDB_INLINE std::vector<PlacementBox> volumes_in_scene(const std::vect
     return out;
 }
 
-PROBEPLACE_VDB_INLINE openvdb::MaskGrid::Ptr read_mask_grid(const std::string& path) {
-    const openvdb::GridPtrVecPtr grids = vdb_detail::read_grids(path, /*checked=*/false);
-    std::string found;
-    for (const auto& g : *grids) {
-        if (auto mask = openvdb::gridPtrCast<openvdb::MaskGrid>(g)) return mask;
-        if (auto b = openvdb::gridPtrCast<openvdb::BoolGrid>(g)) {
-            auto mask = openvdb::MaskGrid::create();
-            mask->setTransform(b->transform().copy());
-            mask->topologyUnion(*b);
-            return mask;
+/// OpenVDB decodes the file in a child process (io/sandbox.hpp), which sends the mask back as
+/// an uncompressed VDB stream of its own making.
+PROBEPLACE_VDB_INLINE openvdb::MaskGrid::Ptr read_mask_grid(const std::string& path, const DecodeLimits& limits) {
+    openvdb::initialize();
+    const std::string bytes = decode_isolated(path, "OpenVDB", limits, [&] {
+        const openvdb::GridPtrVecPtr grids = vdb_detail::read_grids(path, /*checked=*/false);
+        std::string found;
+        openvdb::MaskGrid::Ptr mask;
+        for (const auto& g : *grids) {
+            if ((mask = openvdb::gridPtrCast<openvdb::MaskGrid>(g))) break;
+            if (auto b = openvdb::gridPtrCast<openvdb::BoolGrid>(g)) {
+                mask = openvdb::MaskGrid::create();
+                mask->setTransform(b->transform().copy());
+                mask->topologyUnion(*b);
+                break;
+            }
+            found += (found.empty() ? "" : ", ") + g->getName() + " (" + g->valueType() + ")";
         }
-        found += (found.empty() ? "" : ", ") + g->getName() + " (" + g->valueType() + ")";
-    }
-    throw FileError(path + ": no mask grid (a BoolGrid or MaskGrid) in the file; it holds " +
-                    (found.empty() ? std::string("no grids") : found));
+        if (!mask)
+            throw FileError(path + ": no mask grid (a BoolGrid or MaskGrid) in the file; it holds " +
+                            (found.empty() ? std::string("no grids") : found));
+        std::ostringstream out(std::ios::binary);
+        openvdb::io::Stream stream(out);
+        stream.setCompression(openvdb::io::COMPRESS_NONE);
+        stream.write(openvdb::GridCPtrVec{mask});
+        return out.str();
+    });
+    std::istringstream in(bytes, std::ios::binary);
+    openvdb::io::Stream stream(in);
+    const openvdb::GridPtrVecPtr grids = stream.getGrids();
+    auto mask = grids && grids->size() == 1 ? openvdb::gridPtrCast<openvdb::MaskGrid>((*grids)[0]) : nullptr;
+    if (!mask) throw std::logic_error("read_mask_grid: the decoder's stream holds no mask");
+    return mask;
 }
 
 PROBEPLACE_VDB_INLINE std::vector<glm::vec3> inside_mask(const std::vector<glm::vec3>& points, const openvdb::MaskGrid& mask,

@@ -31,6 +31,7 @@
 #include "probeplace/core/error.hpp"
 #include "probeplace/core/probe_set.hpp"
 #include "probeplace/io/output_files.hpp"
+#include "probeplace/io/sandbox.hpp"
 #include "probeplace/vdb/compiled.hpp"
 
 namespace probeplace {
@@ -41,7 +42,9 @@ PROBEPLACE_VDB_INLINE void write_probe_set_vdb(const std::string& path, const Pr
 
 /// Reads a `.vdb` probe set. Missing grids, attributes of the wrong type or stride, and
 /// indices that are not a permutation give an InputError naming the file, grid and attribute.
-PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path);
+/// The file's layout is checked first; OpenVDB then decodes it in a child process under
+/// `limits` (io/sandbox.hpp), so that a damaged file is refused rather than crashing the caller.
+PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path, const DecodeLimits& limits = {});
 
 }  // namespace probeplace
 
@@ -300,25 +303,44 @@ inline void check_finite(const std::string& path, const char* grid, const std::v
 }
 }  // namespace vdb_detail
 
-/// Decoding runs inside the error boundary: whatever OpenVDB throws on a damaged file (or an
-/// allocation it cannot make) becomes an InputError naming the file.
-PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path) {
-    try {
-        ProbeSet s = vdb_detail::read_probe_set(path);
+/// Decoding runs inside the error boundary and, by default, in a child process: whatever
+/// OpenVDB throws on a damaged file, an allocation past the limit, a crash or a hang becomes an
+/// InputError naming the file.
+PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path, const DecodeLimits& limits) {
+    openvdb::initialize();
+    vdb_detail::check_file_layout(path);  // ours, in this process: it reads only the header
+    const std::string bytes = decode_isolated(path, "OpenVDB", limits, [&] {
+        const ProbeSet s = vdb_detail::read_probe_set(path);
         const std::size_t row = s.row();
         vdb_detail::check_finite(path, "probes", s.positions);
         vdb_detail::check_finite(path, "probes", "coefficients", s.coefficients, row);
         vdb_detail::check_finite(path, "probes", "noise", s.noise, 1);
         vdb_detail::check_finite(path, "evaluation_points", s.evaluation_points);
         vdb_detail::check_finite(path, "evaluation_points", "reference", s.reference, row);
-        return s;
-    } catch (const Error&) {
-        throw;
-    } catch (const std::bad_alloc&) {
-        throw InputError(path + ": damaged OpenVDB file: it asks for more memory than can be allocated");
-    } catch (const std::exception& e) {
-        throw InputError(path + ": damaged OpenVDB file: " + e.what());
-    }
+        detail::ByteWriter out;
+        out.text(s.encoding);
+        out.values(s.positions);
+        out.values(s.coefficients);
+        out.values(s.pinned);
+        out.values(s.evaluation_points);
+        out.values(s.reference);
+        out.values(s.source_indices);
+        out.values(s.noise);
+        out.values(s.invalid);
+        return out.take();
+    });
+    detail::ByteReader in(bytes);
+    ProbeSet s;
+    s.encoding = in.text();
+    s.positions = in.values<glm::vec3>();
+    s.coefficients = in.values<float>();
+    s.pinned = in.values<std::uint32_t>();
+    s.evaluation_points = in.values<glm::vec3>();
+    s.reference = in.values<float>();
+    s.source_indices = in.values<std::uint32_t>();
+    s.noise = in.values<float>();
+    s.invalid = in.values<std::uint32_t>();
+    return s;
 }
 
 namespace vdb_detail {
