@@ -193,16 +193,12 @@ struct MeshLoadReport {
 };
 
 namespace detail {
-/// load_mesh's decoding, in whatever process runs it: our checks, OpenMesh, then the faces.
-inline MeshLoadReport load_mesh_here(const std::string& path, const std::string& ext, Scene& scene,
+/// load_mesh's decoding after our checks (`scan`: the OBJ's lines, empty for other formats):
+/// OpenMesh, then the faces, in whatever process runs it.
+inline MeshLoadReport load_mesh_here(const std::string& path, const std::string& ext, const ObjScan& scan, Scene& scene,
                                      const glm::mat4& transform) {
-    detail::check_mesh_header(path, ext);
     MeshLoadReport report;
-    ObjScan scan;
-    if (ext == "obj") {
-        scan = scan_obj(path);  // validates lines before OpenMesh reads them
-        report.warnings = scan.warnings;
-    }
+    report.warnings = scan.warnings;
 
     detail::OpenMeshPolyMesh mesh;
     mesh.request_face_colors();
@@ -298,9 +294,12 @@ inline MeshLoadReport load_mesh(const std::string& path, Scene& scene, const glm
     if (ext != "obj" && ext != "ply" && ext != "off" && ext != "stl" && ext != "om")
         throw FileError(path + ": unsupported mesh format '." + ext + "' (use obj, ply, off, stl or om)");
     if (!detail::file_exists(path)) throw FileError(path + ": cannot open for reading");
+    // Our checks run here, in this process; only OpenMesh's decoding runs in the child.
+    detail::check_mesh_header(path, ext);
+    const ObjScan scan = ext == "obj" ? scan_obj(path) : ObjScan{};  // validates lines before OpenMesh reads them
     const std::string bytes = decode_isolated(path, "OpenMesh", limits, [&] {
         Scene part;
-        const MeshLoadReport r = detail::load_mesh_here(path, ext, part, transform);
+        const MeshLoadReport r = detail::load_mesh_here(path, ext, scan, part, transform);
         detail::ByteWriter out;
         out.values(part.vertices);
         out.values(part.triangles);
