@@ -225,56 +225,72 @@ TEST(Hostile, StaleTemporariesOfAKilledRunAreRemoved) {
     EXPECT_EQ(listing(dir), (std::vector<std::string>{".probes.json.probeplace-part.1", "o.json"}));
 }
 
-// SIGTERM during a run: exit 143, a message, no file and no temporary in the folder. SIGKILL at
-// several moments: never a partial or mixed output (at most temporaries, cleaned next time).
-TEST(Hostile, SignalsDuringARunLeaveNoOutput) {
-    for (const int signal_number : {SIGTERM, SIGINT}) {
-        const std::string out = at("signal_" + std::to_string(signal_number));
-        const pid_t child = ::fork();
-        if (child == 0) {
-            const std::string err = out + ".err";
-            (void)std::freopen(err.c_str(), "w", stderr);
-            (void)std::freopen("/dev/null", "w", stdout);
-            ::execl(PROBEPLACE_CLI, PROBEPLACE_CLI, "run", "--builtin", "cornell-box", "--out", out.c_str(), "--samples",
-                    "100000", static_cast<char*>(nullptr));
-            ::_exit(127);
-        }
-        std::this_thread::sleep_for(std::chrono::milliseconds(1500));
-        ::kill(child, signal_number);
-        int status = 0;
-        ::waitpid(child, &status, 0);
-        ASSERT_TRUE(WIFEXITED(status));
-        EXPECT_EQ(WEXITSTATUS(status), 128 + signal_number);
-        EXPECT_NE(read_file(out + ".err").find("no output was written"), std::string::npos) << read_file(out + ".err");
-        EXPECT_EQ(listing(out), std::vector<std::string>{});
-    }
-    // SIGKILL at increasing delays through a small run: whatever the moment, every final name
-    // holds a complete file of this run or nothing at all.
+// SIGINT, SIGTERM and SIGKILL at every stage of a run: the signal is sent as soon as the stage's
+// line appears on stderr (or when the run has got past it). SIGINT and SIGTERM end the run with
+// 128 + the signal and no output (or, if the run finished first, exit 0 and every file); after
+// SIGKILL every final name holds a complete file of this run, or there is none at all.
+TEST(Hostile, SignalsAtEveryStageLeaveNoPartialOrMixedOutput) {
     const std::vector<std::string> finals = {"dense.vdb", "error_curve.png", "probes.json", "probes.ply", "probes.vdb",
                                              "report.json", "slices.png", "summary.txt", "views.png"};
-    for (int delay_ms : {300, 900, 1500, 2500, 4000}) {
-        const std::string out = at("kill_" + std::to_string(delay_ms));
-        const pid_t child = ::fork();
-        if (child == 0) {
-            (void)std::freopen("/dev/null", "w", stderr);
-            (void)std::freopen("/dev/null", "w", stdout);
-            ::execl(PROBEPLACE_CLI, PROBEPLACE_CLI, "run", "--builtin", "cornell-box", "--out", out.c_str(), "--samples",
-                    "256", "--eps", "300", "--validation-eps", "100", static_cast<char*>(nullptr));
-            ::_exit(127);
-        }
-        std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms));
-        ::kill(child, SIGKILL);
-        int status = 0;
-        ::waitpid(child, &status, 0);
-        std::size_t present = 0;
-        for (const std::string& name : listing(out))
-            if (name[0] != '.') {
-                EXPECT_NE(std::find(finals.begin(), finals.end(), name), finals.end()) << name;
-                ++present;
+    const std::vector<std::string> stages = {"scene...", "placement...", "bake ", "ground truth at", "simplify...",
+                                             "evaluate...", "pictures..."};
+    int trials = 0, completed = 0;
+    for (std::size_t stage = 0; stage < stages.size(); ++stage)
+        for (const int signal_number : {SIGINT, SIGTERM, SIGKILL}) {
+            const std::string out = at("signal_" + std::to_string(stage) + "_" + std::to_string(signal_number));
+            const std::string err = out + ".err";
+            const pid_t child = ::fork();
+            if (child == 0) {
+                (void)std::freopen(err.c_str(), "w", stderr);
+                (void)std::freopen("/dev/null", "w", stdout);
+                ::execl(PROBEPLACE_CLI, PROBEPLACE_CLI, "run", "--builtin", "cornell-box", "--out", out.c_str(), "--samples",
+                        "2048", "--eps", "600", "--validation-eps", "200", static_cast<char*>(nullptr));
+                ::_exit(127);
             }
-        // The renames come last and together: either none of the final files or all of them.
-        EXPECT_TRUE(present == 0 || present == finals.size()) << delay_ms << " ms: " << present << " files";
-    }
+            int status = 0;
+            bool exited = false;
+            const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(300);
+            while (std::chrono::steady_clock::now() < deadline) {
+                if (::waitpid(child, &status, WNOHANG) == child) {
+                    exited = true;
+                    break;
+                }
+                std::ifstream text(err);  // the child may not have opened it yet
+                const std::string so_far((std::istreambuf_iterator<char>(text)), std::istreambuf_iterator<char>());
+                if (so_far.find("probeplace run: " + stages[stage]) != std::string::npos) break;
+                std::this_thread::sleep_for(std::chrono::milliseconds(2));
+            }
+            if (!exited) {
+                ::kill(child, signal_number);
+                ::waitpid(child, &status, 0);
+            }
+            ++trials;
+            const std::string context = stages[stage] + " signal " + std::to_string(signal_number);
+            std::size_t present = 0;
+            for (const std::string& name : listing(out))
+                if (name[0] != '.') {
+                    EXPECT_NE(std::find(finals.begin(), finals.end(), name), finals.end()) << context << ": " << name;
+                    ++present;
+                }
+            const bool finished = WIFEXITED(status) && WEXITSTATUS(status) == 0;
+            if (finished) {
+                EXPECT_EQ(present, finals.size()) << context;
+                ++completed;
+                continue;
+            }
+            if (signal_number == SIGKILL) {
+                ASSERT_TRUE(WIFSIGNALED(status)) << context;
+                EXPECT_TRUE(present == 0 || present == finals.size()) << context << ": " << present << " files";
+            } else {
+                ASSERT_TRUE(WIFEXITED(status)) << context;
+                EXPECT_EQ(WEXITSTATUS(status), 128 + signal_number) << context << "\n" << read_file(err);
+                EXPECT_NE(read_file(err).find("no output was written"), std::string::npos) << context << "\n" << read_file(err);
+                EXPECT_EQ(listing(out), std::vector<std::string>{}) << context;
+            }
+        }
+    EXPECT_EQ(trials, 21);
+    std::printf("signal trials: %d, interrupted %d, completed before the signal %d\n", trials, trials - completed, completed);
+    EXPECT_GE(trials - completed, 15);  // the trials must mostly land inside the run
 }
 
 TEST(Hostile, ScenesAndMeshesRefuseValuesPastFloatRangeAndLyingHeaders) {

@@ -133,13 +133,26 @@ struct Plot {
     void axes(const std::string& title, const std::string& xlabel, const std::string& ylabel) {
         const Colour ink(0.1f), grid(0.88f);
         const double xs = tick_step(x1 - x0, 8), ys = tick_step(y1 - y0, 6);
-        for (double t = std::ceil(x0 / xs) * xs; t <= x1 + 1e-9; t += xs) {
+        // Ticks by index, at most 50 per axis: a range of 1e-300 (--tolerance 1e-300) once made
+        // a loop of 1e291 steps.
+        const auto ticks = [](double lo, double hi, double step) {
+            std::vector<double> out;
+            if (!(step > 0.0) || !std::isfinite(lo) || !std::isfinite(hi)) return out;
+            const double first = std::ceil(lo / step);
+            for (int i = 0; i < 50; ++i) {
+                const double t = (first + i) * step;
+                if (t > hi + 1e-9 * step) break;
+                out.push_back(t);
+            }
+            return out;
+        };
+        for (const double t : ticks(x0, x1, xs)) {
             image.line(px(t), py(y0), px(t), py(y1), grid);
             image.line(px(t), py(y0), px(t), py(y0) + 6, ink);
             const std::string s = format_number(t);
             image.text(px(t) - Image::text_width(s) / 2.0, py(y0) + 10, s, ink);
         }
-        for (double t = std::ceil(y0 / ys) * ys; t <= y1 + 1e-9; t += ys) {
+        for (const double t : ticks(y0, y1, ys)) {
             image.line(px(x0), py(t), px(x1), py(t), grid);
             image.line(px(x0) - 6, py(t), px(x0), py(t), ink);
             const std::string s = format_number(t);

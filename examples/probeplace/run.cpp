@@ -41,7 +41,8 @@ float exposure_of(const std::vector<typename E::Coefficients>& probes) {
 
 std::string draw_error_curve(const pp::RemovalRecord& record, std::size_t dense_count, double tolerance) {
     pictures::Image image(900, 560);
-    double top = std::max(tolerance > 0 ? tolerance * 1.2 : 1.0, record.initial_error);
+    // At least 0.01% high: a tolerance of 1e-300 still gives a readable axis.
+    double top = std::max({tolerance > 0 ? tolerance * 1.2 : 1.0, record.initial_error, 1e-2});
     for (double e : record.error_after) top = std::max(top, e);
     const double kept_min = double(dense_count - record.order.size());
     pictures::Plot plot{image, std::max(0.0, kept_min - 0.05 * dense_count), double(dense_count), 0.0, top * 1.05};

@@ -68,6 +68,7 @@ inline double box_volume(const std::vector<pp::PlacementBox>& v) {
 /// Everything the templated part needs and returns.
 struct Setup {
     pp::Scene scene;
+    std::string source;  // the scene file, or "--builtin NAME": what messages name
     std::vector<pp::PlacementBox> volumes;
     double spacing = 0.0, surface_distance = 0.0;
     std::vector<glm::vec3> placed;           // dense positions after culling, before the bake
@@ -166,6 +167,7 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     const std::string scene_source = !o.scene_file.empty() ? o.scene_file
                                      : given                ? s.scene.name
                                                             : "--builtin " + o.builtin;
+    s.source = scene_source;
     if (s.volumes.empty())
         throw pp::InputError(scene_source + ": /probe_volumes: no volume overlaps the scene's bounds (" +
                              box_text(s.scene.bounds()) + "); check the volumes and the meshes' transforms");
@@ -274,7 +276,9 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     const std::vector<glm::vec3> eps = scatter_valid(o.eps, o.seed);
     s.validation = scatter_valid(o.validation_eps, o.seed + 0x9E3779B97F4A7C15ull);
     s.placement["evaluation_points_inside_geometry_dropped"] = dropped_eps;
-    if (eps.empty()) throw pp::InputError("no evaluation points: the EP occupancy is empty");
+    if (eps.empty())
+        throw pp::InputError(scene_source + ": no evaluation points: the EP occupancy is empty (the probe or EP volumes lie "
+                             "within --surface-distance of surfaces, or --ep-source walkable finds no floor)");
     s.dense.evaluation_points = eps;
     s.placement["evaluation_voxels"] = mask->activeVoxelCount();
     stages.end();
@@ -304,7 +308,7 @@ void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
     const auto check_finite = [&](const std::vector<float>& values) {
         for (const float v : values)
             if (!std::isfinite(v))
-                throw pp::InputError(s.scene.name + ": the bake's light is past float range: a light's intensity or a "
+                throw pp::InputError(s.source + ": the bake's light is past float range: a light's intensity or a "
                                      "material's emission is too large");
     };
     check_finite(baked.coefficients);
@@ -325,8 +329,9 @@ void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
         noise += baked.noise[i];
     }
     if (s.dense.positions.size() < 5)
-        throw pp::InputError("only " + std::to_string(s.dense.positions.size()) +
-                             " valid probes are left after the bake's validity test; widen the probe volume or reduce the spacing");
+        throw pp::InputError(s.source + ": only " + std::to_string(s.dense.positions.size()) +
+                             " valid probes are left after the bake's validity test (probes that see back faces are inside "
+                             "geometry); check the probe volumes and the faces' orientation, or reduce --spacing");
     settings.virtual_offset = false;  // EPs are where they are
     stages.begin("ground truth at " + std::to_string(s.validation.size()) + " validation EPs");
     s.validation_truth = pp::bake_points<E>(tracer, s.validation, settings, options).coefficients;
