@@ -3,7 +3,7 @@
 // 1.7e6 probes), culled at half the spacing from the distance field (voxel = spacing / 4, band 1.5 spacing), and 1e6
 // EPs scattered in the walkable band 2..20 above upward-facing surfaces (voxel 1). Reports the
 // time of each stage and the process's peak RSS (getrusage). No stated limit: the issue asks for
-// the figures.
+// the figures. LoadMesh_Sponza: what the decoder sandbox adds to reading the OBJ.
 #include <chrono>
 
 #include <sys/resource.h>
@@ -67,6 +67,26 @@ void Placement_Sponza(benchmark::State& state) {
     state.counters["peak_rss_MB"] = double(usage.ru_maxrss) / 1024.0;
 }
 
+/// What decoding in a child process costs (io/sandbox.hpp): Sponza's OBJ (262,267 triangles)
+/// read by load_mesh with the sandbox (arg 1) and in-process (arg 0). Limit: the sandbox adds
+/// at most 25% to the load (a fork, and the mesh sent back through a pipe).
+void LoadMesh_Sponza(benchmark::State& state) {
+    const std::string path = probeplace_test::shared_scene("sponza/sponza.obj");
+    if (path.empty()) {
+        state.SkipWithError("../shared/scenes/sponza is absent");
+        return;
+    }
+    DecodeLimits limits;
+    limits.isolate = state.range(0) != 0;
+    for (auto _ : state) {
+        Scene s;
+        load_mesh(path, s, glm::mat4(1.0f), limits);
+        benchmark::DoNotOptimize(s.triangles.data());
+        state.counters["triangles"] = double(s.triangles.size());
+    }
+}
+
 }  // namespace
 
 BENCHMARK(Placement_Sponza)->Arg(4)->Arg(2)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(LoadMesh_Sponza)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);

@@ -53,7 +53,8 @@ TEST(Sandbox, ACrashOrAHangOfTheDecoderIsARefusal) {
             return "";
         });
     });
-    EXPECT_NE(crash.find("crash.vdb: OpenVDB crashed decoding this file (signal 11"), std::string::npos) << crash;
+    // Signal 11, or 6 under AddressSanitizer (its handler reports the SEGV, then aborts).
+    EXPECT_NE(crash.find("crash.vdb: OpenVDB crashed decoding this file (signal "), std::string::npos) << crash;
     DecodeLimits quick;
     quick.seconds = 0.5;
     const auto t0 = std::chrono::steady_clock::now();
