@@ -91,7 +91,8 @@ if(TARGET probeplace_cli)
   target_compile_definitions(test_catalogue PRIVATE PROBEPLACE_CLI="$<TARGET_FILE:probeplace_cli>")
   add_dependencies(test_catalogue probeplace_cli)
   probeplace_uses_openmesh(test_catalogue)
-  target_compile_definitions(test_hostile PRIVATE PROBEPLACE_CLI="$<TARGET_FILE:probeplace_cli>")
+  target_compile_definitions(test_hostile PRIVATE PROBEPLACE_CLI="$<TARGET_FILE:probeplace_cli>"
+                                                 PROBEPLACE_FINDINGS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/fuzz/findings")
   add_dependencies(test_hostile probeplace_cli)
 
   find_package(PkgConfig REQUIRED)

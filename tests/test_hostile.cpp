@@ -421,3 +421,19 @@ TEST(Hostile, OffFaceCountsPastTheFileAreRefusedBeforeOpenMesh) {
     Scene s;
     EXPECT_EQ(load_mesh(at("good.off"), s).triangles, 2u);
 }
+
+// Found by the long fuzz run of the .vdb reader: a damaged 21 kB file whose zip data made
+// OpenVDB allocate 3.7 GB in the decoder's child (refused there at the 4 GB limit after 6 s).
+// The decode limit is now bounded by the file's size too (deflate expands at most 1032:1):
+// refused at once. The mesh finding of the OFF face count is in the test above.
+TEST(Hostile, ADamagedVdbIsRefusedAtTheFileSizeBoundOfTheDecodeLimit) {
+    write("zip_size.vdb", read_file(std::string(PROBEPLACE_FINDINGS_DIR) + "/vdb-damaged-zip-3.7gb"));
+    refused({{"damaged zip sizes", "simplify " + at("zip_size.vdb") + " -o " + at("out/o.json"), "zip_size.vdb: "}});
+    // The bound as the library applies it: 256 MB plus 1,100 bytes per byte of a 21 kB file.
+    DecodeLimits limits;
+    const DecodeLimits bounded = limits.with_format_bound(1100.0);
+    EXPECT_EQ(bounded.bytes_per_file_byte, 1100.0);
+    EXPECT_EQ(detail::decode_memory(bounded, at("zip_size.vdb")), (std::uint64_t(256) << 20) + 1100u * 21260u);
+    limits.bytes_per_file_byte = -1.0;  // off: the caller's memory limit alone
+    EXPECT_EQ(detail::decode_memory(limits.with_format_bound(1100.0), at("zip_size.vdb")), limits.memory_bytes);
+}

@@ -50,6 +50,19 @@ namespace probeplace {
 struct DecodeLimits {
     /// Memory the decoder may map beyond what the process already maps.
     std::uint64_t memory_bytes = std::uint64_t(4) << 30;
+    /// The memory is also bounded by 256 MB plus this many bytes per byte of the file: what the
+    /// format can expand to. 0 (the default) lets each reader use its format's bound (the .vdb
+    /// reader 1,100: deflate expands at most 1032:1; the mesh reader 400: a face of text becomes
+    /// at most a few hundred bytes of mesh); a negative value turns the bound off. A damaged
+    /// 20 kB file is refused at about 256 MB, not at the 4 GB a large valid file may need.
+    double bytes_per_file_byte = 0.0;
+
+    /// These limits with `bound` as the file-size bound unless the caller chose one.
+    DecodeLimits with_format_bound(double bound) const {
+        DecodeLimits l = *this;
+        if (l.bytes_per_file_byte == 0.0) l.bytes_per_file_byte = bound;
+        return l;
+    }
     /// Wall time; 0 means 30 s plus one second per 2 MB of file.
     double seconds = 0.0;
     /// False runs the decoder in-process (a caller that sandboxes the whole process itself).
@@ -132,6 +145,13 @@ inline double decode_seconds(const DecodeLimits& limits, const std::string& path
     return limits.seconds > 0 ? limits.seconds : 30.0 + double(file_bytes(path)) / 2e6;
 }
 
+/// The memory bound for decoding `path` (see DecodeLimits::bytes_per_file_byte).
+inline std::uint64_t decode_memory(const DecodeLimits& limits, const std::string& path) {
+    if (!(limits.bytes_per_file_byte > 0.0)) return limits.memory_bytes;
+    const double bound = double(std::uint64_t(256) << 20) + limits.bytes_per_file_byte * double(file_bytes(path));
+    return bound < double(limits.memory_bytes) ? static_cast<std::uint64_t>(bound) : limits.memory_bytes;
+}
+
 inline std::string megabytes(std::uint64_t bytes) { return std::to_string((bytes + (1u << 20) - 1) >> 20) + " MB"; }
 
 #if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
@@ -192,6 +212,7 @@ std::string decode_isolated(const std::string& path, const char* decoder, const 
 #if PROBEPLACE_HAS_SANDBOX
     if (!limits.isolate) return in_process();
     const double seconds = detail::decode_seconds(limits, path);
+    const std::uint64_t memory = detail::decode_memory(limits, path);
     const std::uint64_t mapped = detail::mapped_bytes();
     int fds[2];
     if (::pipe(fds) != 0) return in_process();
@@ -209,7 +230,7 @@ std::string decode_isolated(const std::string& path, const char* decoder, const 
         for (const int s : {SIGINT, SIGTERM, SIGPIPE}) std::signal(s, SIG_DFL);
         if (detail::kAddressSpaceLimitWorks && mapped > 0) {
             struct rlimit limit {};
-            limit.rlim_cur = limit.rlim_max = static_cast<rlim_t>(mapped + limits.memory_bytes);
+            limit.rlim_cur = limit.rlim_max = static_cast<rlim_t>(mapped + memory);
             ::setrlimit(RLIMIT_AS, &limit);
         }
         char status = 'O';
@@ -254,7 +275,7 @@ std::string decode_isolated(const std::string& path, const char* decoder, const 
         if (n < 0 && errno == EINTR) continue;
         if (n <= 0) break;
         received.append(buffer, static_cast<std::size_t>(n));
-        if (received.size() > limits.memory_bytes) {
+        if (received.size() > memory) {
             too_big = true;
             break;
         }
@@ -272,13 +293,13 @@ std::string decode_isolated(const std::string& path, const char* decoder, const 
         throw InputError(what + " did not finish decoding this file within " + limit +
                          " s (the decode limit); it is damaged, or raise the limit");
     }
-    if (too_big) throw InputError(what + " decoded more than " + detail::megabytes(limits.memory_bytes) + " from this file");
+    if (too_big) throw InputError(what + " decoded more than " + detail::megabytes(memory) + " from this file");
     if (WIFSIGNALED(status)) {
         const int s = WTERMSIG(status);
         // A kernel that refuses memory past RLIMIT_AS can also end the child with SIGSEGV or
         // SIGKILL (an allocation that succeeds lazily); either way the file asked for it.
         throw InputError(what + " crashed decoding this file (signal " + std::to_string(s) + ", " + ::strsignal(s) +
-                         "); it is damaged, or it needs more than " + detail::megabytes(limits.memory_bytes) +
+                         "); it is damaged, or it needs more than " + detail::megabytes(memory) +
                          " of memory (the decode limit)");
     }
     if (!WIFEXITED(status) || WEXITSTATUS(status) != 0 || received.empty())
@@ -291,7 +312,7 @@ std::string decode_isolated(const std::string& path, const char* decoder, const 
         case 'F': throw FileError(body);
         case 'I': throw InputError(body);
         case 'M':
-            throw InputError(what + " needs more than " + detail::megabytes(limits.memory_bytes) +
+            throw InputError(what + " needs more than " + detail::megabytes(memory) +
                              " of memory to decode this file (the decode limit); it is damaged, or raise the limit");
         default: throw InputError(what + " cannot decode this file: " + body);
     }

@@ -297,7 +297,7 @@ inline MeshLoadReport load_mesh(const std::string& path, Scene& scene, const glm
     // Our checks run here, in this process; only OpenMesh's decoding runs in the child.
     detail::check_mesh_header(path, ext);
     const ObjScan scan = ext == "obj" ? scan_obj(path) : ObjScan{};  // validates lines before OpenMesh reads them
-    const std::string bytes = decode_isolated(path, "OpenMesh", limits, [&] {
+    const std::string bytes = decode_isolated(path, "OpenMesh", limits.with_format_bound(400.0), [&] {
         Scene part;
         const MeshLoadReport r = detail::load_mesh_here(path, ext, scan, part, transform);
         detail::ByteWriter out;

@@ -407,7 +407,7 @@ PROBEPLACE_VDB_INLINE std::vector<PlacementBox> volumes_in_scene(const std::vect
 /// an uncompressed VDB stream of its own making.
 PROBEPLACE_VDB_INLINE openvdb::MaskGrid::Ptr read_mask_grid(const std::string& path, const DecodeLimits& limits) {
     openvdb::initialize();
-    const std::string bytes = decode_isolated(path, "OpenVDB", limits, [&] {
+    const std::string bytes = decode_isolated(path, "OpenVDB", limits.with_format_bound(1100.0), [&] {
         const openvdb::GridPtrVecPtr grids = vdb_detail::read_grids(path, /*checked=*/false);
         std::string found;
         openvdb::MaskGrid::Ptr mask;

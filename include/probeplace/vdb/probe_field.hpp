@@ -309,7 +309,7 @@ inline void check_finite(const std::string& path, const char* grid, const std::v
 PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path, const DecodeLimits& limits) {
     openvdb::initialize();
     vdb_detail::check_file_layout(path);  // ours, in this process: it reads only the header
-    const std::string bytes = decode_isolated(path, "OpenVDB", limits, [&] {
+    const std::string bytes = decode_isolated(path, "OpenVDB", limits.with_format_bound(1100.0), [&] {
         const ProbeSet s = vdb_detail::read_probe_set(path);
         const std::size_t row = s.row();
         vdb_detail::check_finite(path, "probes", s.positions);
