@@ -428,7 +428,10 @@ TEST(Hostile, OffFaceCountsPastTheFileAreRefusedBeforeOpenMesh) {
 // refused at once. The mesh finding of the OFF face count is in the test above.
 TEST(Hostile, ADamagedVdbIsRefusedAtTheFileSizeBoundOfTheDecodeLimit) {
     write("zip_size.vdb", read_file(std::string(PROBEPLACE_FINDINGS_DIR) + "/vdb-damaged-zip-3.7gb"));
-    refused({{"damaged zip sizes", "simplify " + at("zip_size.vdb") + " -o " + at("out/o.json"), "zip_size.vdb: "}});
+    // And one on which OpenVDB itself aborts (signal 6) in the child: a refusal, not a crash.
+    write("aborts.vdb", read_file(std::string(PROBEPLACE_FINDINGS_DIR) + "/vdb-openvdb-aborts-in-child"));
+    refused({{"damaged zip sizes", "simplify " + at("zip_size.vdb") + " -o " + at("out/o.json"), "zip_size.vdb: "},
+             {"OpenVDB aborts", "simplify " + at("aborts.vdb") + " -o " + at("out/o.json"), "aborts.vdb: OpenVDB crashed decoding this file"}});
     // The bound as the library applies it: 256 MB plus 1,100 bytes per byte of a 21 kB file.
     DecodeLimits limits;
     const DecodeLimits bounded = limits.with_format_bound(1100.0);
