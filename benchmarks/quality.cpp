@@ -99,7 +99,7 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, j
     RunOptions o;
     if (!given) o.builtin = name;
     o.quality = quick ? "draft" : "default";
-    o.eps = quick ? 1500 : 4000;
+    o.eps = quick ? "1500" : "4000";
     o.validation_eps = quick ? 800 : 2000;
     if (name == "sponza") {
         o.spacing = 12.0;

@@ -21,6 +21,7 @@
 
 #include "probeplace/core.hpp"
 #include "probeplace/io/probe_set.hpp"
+#include "probeplace/simplify_probe_set.hpp"
 #include "probeplace/vdb.hpp"
 
 using namespace probeplace;
@@ -242,4 +243,120 @@ TEST(Run, UserPositionsAreUsed) {
     const Result missing = run("--builtin cornell-box --placement user --out " + root() + "/user_missing");
     EXPECT_EQ(missing.code, 2);
     EXPECT_NE(missing.err.find("--positions"), std::string::npos);
+}
+
+namespace {
+
+/// The probes of `dense` whose star (the Delaunay tetrahedra around them) holds one of `points`,
+/// by brute force over the tetrahedra with barycentric coordinates in double.
+/// `outside` counts the points in no tetrahedron (outside the dense set's hull, where the
+/// interpolation clamps to a hull face: up to three probes each that this count cannot see).
+std::size_t probes_whose_star_holds(const ProbeSet& dense, const std::vector<glm::vec3>& points, std::size_t& outside) {
+    DelaunayConnectivity d;
+    d.build(dense.positions.data(), dense.positions.size());
+    const auto tets = d.tetrahedra();
+    std::vector<std::uint8_t> holds(dense.positions.size(), 0);
+    const auto det = [](const glm::dvec3& u, const glm::dvec3& v, const glm::dvec3& w) { return glm::dot(u, glm::cross(v, w)); };
+    outside = 0;
+    for (const auto& p : points) {
+        bool inside = false;
+        for (const auto& t : tets) {
+            const glm::dvec3 a(dense.positions[t[0]]), b(dense.positions[t[1]]), c(dense.positions[t[2]]),
+                e(dense.positions[t[3]]), q(p);
+            const double whole = det(b - a, c - a, e - a);
+            const double wb = det(q - a, c - a, e - a) / whole, wc = det(b - a, q - a, e - a) / whole,
+                         wd = det(b - a, c - a, q - a) / whole;
+            const double w[4] = {1.0 - wb - wc - wd, wb, wc, wd};
+            if (std::min({w[0], w[1], w[2], w[3]}) < -1e-9) continue;  // outside (a point on a face is in both tetrahedra)
+            inside = true;
+            for (int k = 0; k < 4; ++k)
+                if (w[k] > 1e-9) holds[t[k]] = 1;
+        }
+        outside += !inside;
+    }
+    return std::size_t(std::count(holds.begin(), holds.end(), 1));
+}
+
+const std::string kAuto = "--builtin cornell-box --spacing 0.3 --samples 256 --validation-eps 300 --seed 5";
+
+}  // namespace
+
+TEST(Run, AutoEpsScaleWithTheDenseSetCoverItsStarsAndPassTheGate) {
+    const std::string d = root() + "/auto";
+    const Result r = run(kAuto + " --threads 2 --out " + d);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const json report = json::parse(read_file(d + "/report.json"));
+    const ProbeSet dense = read_probe_set_vdb(d + "/dense.vdb");
+    const json& e = report["evaluation"];
+    EXPECT_EQ(e["mode"], "auto");
+    const std::size_t meeting = e["probes_meeting_occupancy"], count = e["count"];
+    EXPECT_GT(meeting, dense.positions.size() / 4);
+    EXPECT_LE(meeting, dense.positions.size());
+    // The scatter is --eps-per-probe (4) per probe whose star meets the occupancy, at least 1000.
+    EXPECT_EQ(e["wanted"].get<std::size_t>(), std::max<std::size_t>(1000, 4 * meeting));
+    EXPECT_EQ(e["scattered"].get<std::size_t>(), e["wanted"].get<std::size_t>());
+
+    EXPECT_NEAR(e["fraction_without_ep"].get<double>(), e["probes_without_ep"].get<double>() / double(meeting), 1e-12);
+    EXPECT_LE(e["probes_without_ep"].get<std::size_t>(), e["probes_without_ep_before_fill"].get<std::size_t>());
+    // Every probe whose star meets the occupancy holds an EP, but those whose fill sample lies
+    // inside geometry: recounted from dense.vdb by brute force over the tetrahedra.
+    const json& gate = report["validation_gate"];
+    ASSERT_FALSE(gate["rounds"].empty());
+    const std::size_t first_eps = gate["rounds"][0]["evaluation_points"];
+    EXPECT_EQ(first_eps, e["scattered"].get<std::size_t>() + e["added_to_empty_stars"].get<std::size_t>());
+    EXPECT_EQ(count, gate["rounds"].back()["evaluation_points"].get<std::size_t>());
+    const std::vector<glm::vec3> initial(dense.evaluation_points.begin(), dense.evaluation_points.begin() + first_eps);
+    std::size_t outside = 0;
+    const std::size_t holding = probes_whose_star_holds(dense, initial, outside);
+    EXPECT_GE(holding + 3 * outside, meeting - e["probes_without_ep"].get<std::size_t>()) << outside << " outside the hull";
+    // The gate: dense.vdb holds the EPs of the last round; the last round is the result.
+    const json& last = gate["rounds"].back();
+    EXPECT_EQ(dense.evaluation_points.size(), last["evaluation_points"].get<std::size_t>());
+    EXPECT_EQ(report["evaluation_points"].get<std::size_t>(), dense.evaluation_points.size());
+    EXPECT_EQ(report["kept_probes"], last["kept"]);
+    EXPECT_EQ(report["validation_error_percent"], last["validation_error_percent"]);
+    EXPECT_EQ(report["error_percent"], last["training_error_percent"]);
+    const double validation = report["validation_error_percent"], training = report["error_percent"];
+    EXPECT_NEAR(report["training_validation_gap_percent"].get<double>(), validation - training, 1e-12);
+    if (gate["held"].get<bool>()) {
+        EXPECT_LE(validation, 3.0 + gate["margin_points"].get<double>());
+    } else {
+        EXPECT_NE(r.err.find("--gate"), std::string::npos) << r.err;
+    }
+    const std::string summary = read_file(d + "/summary.txt");
+    EXPECT_NE(summary.find("training"), std::string::npos) << summary;
+    EXPECT_NE(summary.find("held-out"), std::string::npos) << summary;
+    // The training error, recomputed from dense.vdb's EPs and the kept set.
+    const ProbeSet kept = read_probe_set(d + "/probes.json");
+    const auto probes = coefficient_rows<SH3>(dense.coefficients);
+    std::vector<std::uint32_t> all(dense.positions.size()), ids(kept.source_indices.begin(), kept.source_indices.end());
+    for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
+    const auto reference = interpolate_subset<SH3, DelaunayConnectivity>(dense.positions, all, probes, dense.evaluation_points, 0.0, 0);
+    const auto values = interpolate_subset<SH3, DelaunayConnectivity>(dense.positions, ids, probes, dense.evaluation_points, 0.0, 0);
+    Metric<SH3> m(MetricSettings{});
+    m.set_reference(reference.data(), reference.size());
+    double sum = 0.0;
+    for (std::size_t i = 0; i < values.size(); ++i) sum += m.point_error(i, values[i]);
+    EXPECT_NEAR(m.to_percent(sum), training, 1e-6);
+
+    // The same seed gives the same bytes for one thread.
+    const std::string one = root() + "/auto1";
+    ASSERT_EQ(run(kAuto + " --threads 1 --out " + one).code, 0);
+    EXPECT_EQ(read_file(one + "/probes.json"), read_file(d + "/probes.json"));
+    EXPECT_EQ(json::parse(read_file(one + "/report.json"))["validation_gate"]["rounds"].size(), gate["rounds"].size());
+}
+
+TEST(Run, FixedEpsKeepTheirCountAndAFailedGateWarnsNamingEps) {
+    const std::string d = root() + "/fixed";
+    const Result r = run("--builtin cornell-box --spacing 0.3 --samples 256 --validation-eps 300 --eps 40 --seed 5 --out " + d);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const json report = json::parse(read_file(d + "/report.json"));
+    EXPECT_EQ(report["evaluation"]["mode"], "fixed");
+    EXPECT_EQ(report["evaluation_points"], 40);
+    EXPECT_EQ(report["validation_gate"]["rounds"].size(), 1u);
+    // 40 EPs for about 200 probes: the validation error is far above the tolerance.
+    EXPECT_GT(report["validation_error_percent"].get<double>(), 3.25);
+    EXPECT_FALSE(report["validation_gate"]["held"].get<bool>());
+    EXPECT_NE(r.err.find("--eps 40 keeps a fixed count"), std::string::npos) << r.err;
+    EXPECT_NE(read_file(d + "/summary.txt").find("gate NOT held"), std::string::npos);
 }

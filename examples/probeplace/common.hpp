@@ -209,7 +209,11 @@ struct RunOptions {
     bool virtual_offset = false;        // move probes found inside geometry (bake validity)
     std::string ep_source = "free";     // free | walkable
     std::string walkable_band;          // "lo,hi" above floors; default 0.1 and 0.6 of the volume height
-    std::size_t eps = 4000, validation_eps = 2000;
+    std::string eps = "auto";           // auto (from the dense set) or a fixed count
+    double eps_per_probe = 4.0;         // auto: EPs per dense probe whose star meets the occupancy
+    std::size_t validation_eps = 2000;
+    double gate_margin = 0.25;          // the validation gate: tolerance + this, in points
+    int gate_rounds = 4;                // rounds of added EPs (0: measure only)
     std::string encoding = "sh3", connectivity = "delaunay", criterion = "luminance";
     std::size_t target_count = 0;
     double target_fraction = 0.0, tolerance = 3.0;

@@ -347,7 +347,18 @@ int main(int argc, char** argv) {
     run_cmd->add_flag("--virtual-offset", r.virtual_offset, "move probes found inside geometry out through the back faces");
     run_cmd->add_option("--ep-source", r.ep_source, "where EPs go: free or walkable")->capture_default_str();
     run_cmd->add_option("--walkable-band", r.walkable_band, "LO,HI above floors for --ep-source walkable");
-    run_cmd->add_option("--eps", r.eps, "evaluation points")->capture_default_str()->check(integer_in(1, kMaxCount));
+    const CLI::Validator ep_count = integer_in(1, kMaxCount);
+    run_cmd->add_option("--eps", r.eps, "training EPs: auto (from the dense set's stars) or a fixed count")
+        ->capture_default_str()
+        ->check(CLI::Validator(
+            [ep_count](std::string& text) -> std::string { return text == "auto" ? std::string() : ep_count(text); },
+            "auto or INT in [1, " + std::to_string(kMaxCount) + "]"));
+    run_cmd->add_option("--eps-per-probe", r.eps_per_probe, "--eps auto: EPs per dense probe whose star meets the EP volume")
+        ->capture_default_str()->check(number_in(0, 1000, true));
+    run_cmd->add_option("--gate-margin", r.gate_margin, "validation gate: allowed excess of the validation error over --tolerance, in points")
+        ->capture_default_str()->check(number_in(0, kHuge));
+    run_cmd->add_option("--gate-rounds", r.gate_rounds, "validation gate: most rounds of added EPs (0: measure only)")
+        ->capture_default_str()->check(integer_in(0, 100));
     run_cmd->add_option("--validation-eps", r.validation_eps, "validation EPs (measured, never optimised)")->capture_default_str()->check(integer_in(1, kMaxCount));
     run_cmd->add_option("--encoding", r.encoding, "sh2, sh3 or ambient_cube")->capture_default_str();
     run_cmd->add_option("--connectivity", r.connectivity, "delaunay or knn:K (K in 1..8)")->capture_default_str();

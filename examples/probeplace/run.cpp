@@ -177,9 +177,31 @@ std::string ply_text(const std::vector<glm::vec3>& p, const std::vector<pictures
     return s.str();
 }
 
+/// The gate's outcome for summary.txt, and a warning when it did not hold.
+std::string gate_text(const RunOptions& o, const pp::GatedResult& g) {
+    if (g.rounds.empty() || g.ended == "not a tolerance stop") return "";
+    const std::size_t added = g.rounds.back().evaluation_points - g.rounds.front().evaluation_points;
+    const std::string rounds = std::to_string(g.rounds.size() - 1) + (g.rounds.size() == 2 ? " round" : " rounds");
+    if (g.held) return g.rounds.size() == 1 ? "; gate held" : "; gate held after " + rounds + " (" + std::to_string(added) + " EPs added)";
+    return "; gate NOT held (tolerance + " + number_text(o.gate_margin) + " points)";
+}
+
+std::string gate_warning(const RunOptions& o, const pp::GatedResult& g) {
+    if (g.held || g.rounds.empty() || g.ended == "not a tolerance stop") return "";
+    const std::string head = "the validation error " + number_text(g.rounds.back().validation_percent) +
+                             "% exceeds the tolerance " + number_text(o.tolerance) + "% by more than --gate-margin " +
+                             number_text(o.gate_margin) + ": ";
+    if (fixed_eps(o)) return head + "--eps " + o.eps + " keeps a fixed count, so no EPs were added; use --eps auto";
+    if (g.ended == "rounds")
+        return head + "still after " + std::to_string(o.gate_rounds) + " rounds of added EPs (--gate-rounds)";
+    if (g.ended == "points") return head + "the EPs that half of --memory-limit holds are spent";
+    return head + "the failing cells hold no more occupancy samples outside geometry";
+}
+
 template <class E, class C>
 int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles& files) {
     const std::size_t n = s.dense.positions.size();
+    place_evaluation_points<E, C>(o, s, stages);
     stages.begin("simplify");
     pp::SimplifyRequest q;
     q.source = "the dense set";
@@ -193,7 +215,34 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     q.spatial_order = false;           // the scatter comes in VDB leaf order already
     q.keep_evaluation_points = false;  // they are in dense.vdb
     q.validation = pp::ValidationPoints{s.validation, {}, "the validation EPs"};
-    const pp::SimplifyResult r = pp::simplify_probe_set(s.dense, q);
+    // The validation gate (ep_coverage.hpp): with --eps auto, EPs are added in the kept cells
+    // where held-out points fail, until the validation error is within the tolerance + margin.
+    const bool fixed = fixed_eps(o) != 0;
+    pp::GateSettings gate;
+    gate.margin_points = o.gate_margin;
+    gate.max_rounds = fixed ? 0 : o.gate_rounds;
+    gate.max_points = std::max(s.dense.evaluation_points.size(),
+                               ep_memory_cap(budget_of(o.memory_limit_gb, o.time_limit_hours), double(n), 3.0 * E::kCount));
+    pp::GatedResult gated;
+    if (o.tolerance >= 0) {
+        std::uint64_t round_seed = o.seed + 0x6A7E0000ull;
+        gated = pp::simplify_with_gate(
+            s.dense, q, s.samples, gate,
+            [&](const std::vector<glm::vec3>& points) { return outside_geometry(s, points, round_seed++, o.threads); },
+            [&](const std::vector<glm::vec3>& points) { return ground_truth_at<E>(o, s, points, stages); });
+    } else {
+        gated.result = pp::simplify_probe_set(s.dense, q);
+        gated.evaluation_points = s.dense.evaluation_points;
+        gated.reference = s.dense.reference;
+        gated.ended = "no tolerance";
+    }
+    if (const std::string w = gate_warning(o, gated); !w.empty()) {
+        std::fprintf(stderr, "probeplace run: warning: %s\n", w.c_str());
+        s.warnings.push_back(w);
+    }
+    s.dense.evaluation_points = std::move(gated.evaluation_points);  // dense.vdb keeps the EPs the result used
+    s.dense.reference = std::move(gated.reference);
+    const pp::SimplifyResult& r = gated.result;
     const std::vector<std::uint32_t>& kept = r.kept_ids;
     const pp::ProbeSet& out = r.kept;
     stages.end();
@@ -245,6 +294,23 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     report["bake"] = s.bake;
     report["ground_truth_error_percent"] = ground_truth_error;
     report["dense_ground_truth_error_percent"] = dense_ground_truth_error;
+    report["evaluation"] = s.evaluation;
+    report["evaluation"]["count"] = s.dense.evaluation_points.size();
+    report["evaluation"]["per_dense_probe"] = double(s.dense.evaluation_points.size()) / double(std::max<std::size_t>(1, n));
+    json rounds = json::array();
+    double gate_seconds = 0.0;
+    for (std::size_t i = 0; i < gated.rounds.size(); ++i) {
+        const pp::GateRound& g = gated.rounds[i];
+        rounds.push_back({{"evaluation_points", g.evaluation_points}, {"added", g.added}, {"kept", g.kept},
+                          {"training_error_percent", g.training_percent}, {"validation_error_percent", g.validation_percent},
+                          {"failing_validation_points", g.failing_points}, {"failing_cells", g.failing_cells},
+                          {"seconds", g.seconds}});
+        gate_seconds += g.seconds - (i == 0 ? g.simplify_seconds : 0.0);  // the first simplification is not the gate's
+    }
+    report["validation_gate"] = {{"margin_points", gate.margin_points}, {"max_rounds", gate.max_rounds},
+                                 {"max_points", gate.max_points}, {"held", gated.held}, {"ended", gated.ended},
+                                 {"rounds", rounds}, {"seconds", gate_seconds}};
+    report["training_validation_gap_percent"] = validation_error - training_error;
     report["timings_s"] = stages.timings;
     report["peak_memory_bytes"] = peak_memory_bytes();
     report["warnings"] = s.warnings;
@@ -258,9 +324,13 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     std::snprintf(line, sizeof line, "kept probes       %zu (%.1f%% of the dense set), stop: %s\n", kept.size(),
                   100.0 * kept.size() / std::max<std::size_t>(1, n), pp::to_string(record.stop));
     summary += line;
-    std::snprintf(line, sizeof line, "error (%s)  %.3f%% on %zu EPs, %.3f%% on %zu validation EPs, tolerance %.3g%%\n",
-                  o.criterion.c_str(), training_error, s.dense.evaluation_points.size(), validation_error,
-                  s.validation.size(), o.tolerance);
+    std::snprintf(line, sizeof line, "error (%s)  training %.3f%%, validation %.3f%%, tolerance %.3g%%%s\n", o.criterion.c_str(),
+                  training_error, validation_error, o.tolerance, gate_text(o, gated).c_str());
+    summary += line;
+    std::snprintf(line, sizeof line,
+                  "                  training: at the %zu EPs the simplifier measured; validation: at %zu held-out EPs, "
+                  "the error anywhere in the EP volume\n",
+                  s.dense.evaluation_points.size(), s.validation.size());
     summary += line;
     std::snprintf(line, sizeof line, "vs ground truth   kept %.3f%%, dense %.3f%% (validation EPs)\n", ground_truth_error,
                   dense_ground_truth_error);

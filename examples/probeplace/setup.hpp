@@ -12,6 +12,8 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <memory>
+#include <probeplace/ep_coverage.hpp>
 #include <sys/stat.h>
 
 namespace probeplace_cli {
@@ -65,6 +67,16 @@ inline double box_volume(const std::vector<pp::PlacementBox>& v) {
     return sum;
 }
 
+/// The scene as Embree sees it, and the path tracer over it: built once per run, for the EPs'
+/// validity tests and the bakes. Owns its copy of the scene (the tracer points into it).
+struct Tracing {
+    explicit Tracing(const pp::Scene& s) : scene(s), embree(device, scene), tracer(scene, embree) {}
+    pp::Scene scene;
+    pp::EmbreeDevice device;
+    pp::EmbreeScene embree;
+    pp::PathTracer tracer;
+};
+
 /// Everything the templated part needs and returns.
 struct Setup {
     pp::Scene scene;
@@ -75,6 +87,11 @@ struct Setup {
     pp::ProbeSet dense;                      // baked, invalid probes dropped; EPs; reference when ground truth
     std::vector<glm::vec3> validation;       // validation EPs
     std::vector<float> validation_truth;     // ground truth at the validation EPs
+    openvdb::MaskGrid::Ptr occupancy;        // where EPs go
+    std::vector<glm::vec3> samples;          // stratified occupancy samples: stars, and the gate's EPs
+    json evaluation = json::object();        // how the training EPs were placed (report.json)
+    std::shared_ptr<Tracing> tracing;
+    std::size_t dropped_eps = 0;             // EPs the validity test found inside geometry
     json placement = json::object(), bake = json::object();
     std::vector<std::string> warnings;
 };
@@ -108,6 +125,52 @@ inline std::string box_text(const pp::Box& b) {
     char text[160];
     std::snprintf(text, sizeof text, "%g,%g,%g .. %g,%g,%g", b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z);
     return text;
+}
+
+/// The flags of `points` that lie outside geometry (the bake's back-face validity test, as for
+/// probes): the unsigned distance field cannot tell the inside of a closed object from free space.
+inline std::vector<std::uint8_t> outside_geometry(const Setup& s, const std::vector<glm::vec3>& points, std::uint64_t seed,
+                                                  unsigned threads) {
+    const auto validity = pp::point_validity(s.tracing->tracer, points, 64, seed, threads);
+    std::vector<std::uint8_t> ok(points.size());
+    for (std::size_t i = 0; i < points.size(); ++i) ok[i] = validity[i] <= s.scene.bake.validity_threshold;
+    return ok;
+}
+
+/// `count` points over the EP occupancy and outside geometry: scattered (stratified, or uniform),
+/// those inside geometry dropped (counted in s.dropped_eps) and topped up from new seeds.
+inline std::vector<glm::vec3> scatter_outside_geometry(Setup& s, std::size_t count, std::uint64_t seed, unsigned threads,
+                                                       bool stratified) {
+    std::vector<glm::vec3> out;
+    for (int round = 0; round < 8 && out.size() < count; ++round) {
+        const std::uint64_t round_seed = seed + 0x51ED2701ull * round;
+        const auto candidates = stratified ? pp::scatter_stratified(*s.occupancy, count - out.size(), round_seed)
+                                           : pp::scatter_points(*s.occupancy, count - out.size(), round_seed);
+        const auto ok = outside_geometry(s, candidates, seed, threads);
+        for (std::size_t i = 0; i < candidates.size(); ++i) {
+            if (ok[i]) out.push_back(candidates[i]);
+            else ++s.dropped_eps;
+        }
+        if (candidates.empty()) break;
+    }
+    return out;
+}
+
+/// --eps: 0 for auto (EPs from the dense set), else the fixed count.
+inline std::size_t fixed_eps(const RunOptions& o) {
+    if (o.eps == "auto") return 0;
+    char* end = nullptr;
+    errno = 0;
+    const long long v = std::strtoll(o.eps.c_str(), &end, 10);
+    if (o.eps.empty() || *end != '\0' || errno == ERANGE || v < 1 || v > 4'000'000'000LL)
+        throw pp::InputError("--eps: expected auto or an integer in [1, 4000000000], got \"" + o.eps + "\"");
+    return static_cast<std::size_t>(v);
+}
+
+/// The most EPs that half the memory budget holds in the simplifier beside `probes` probes.
+inline std::size_t ep_memory_cap(const pp::ResourceBudget& budget, double probes, double row) {
+    const double left = 0.5 * budget.memory_bytes - pp::estimate::simplify_bytes(probes, 0.0, row);
+    return left > 0 ? static_cast<std::size_t>(std::min(4e9, left / pp::estimate::simplify_bytes(0.0, 1.0, row))) : 0;
 }
 
 /// Loads the scene, places and culls the dense probes, and scatters the EPs (not yet baked).
@@ -196,9 +259,11 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
         require_probes(o.placement == "poisson" ? pp::estimate::poisson_points(s.volumes, s.spacing)
                                                 : pp::estimate::grid_points(s.volumes, s.spacing),
                        spacing_text);
+    const std::size_t eps_given = fixed_eps(o);  // 0: auto, within half the memory budget
     {
-        const double eps = double(o.eps) + double(o.validation_eps);
-        pp::require_memory(budget, "--eps " + std::to_string(o.eps) + " and --validation-eps " + std::to_string(o.validation_eps),
+        const double eps = double(eps_given) + double(o.validation_eps);
+        pp::require_memory(budget, (eps_given ? "--eps " + o.eps + " and " : std::string()) + "--validation-eps " +
+                                       std::to_string(o.validation_eps),
                            pp::estimate::simplify_bytes(0.0, eps, row));
         pp::require_time(budget, "the ground truth at --validation-eps " + std::to_string(o.validation_eps),
                          pp::estimate::bake_seconds(double(o.validation_eps), bake.samples, bake.bounces, thread_count(o.threads)));
@@ -208,9 +273,9 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
                                    : o.placement == "poisson"  ? pp::place_poisson_disk(s.volumes, s.spacing, o.seed)
                                                                : pp::read_positions(o.positions_file);
     if (o.placement == "user") require_probes(double(dense.size()), "--positions " + o.positions_file);
-    pp::require_memory(budget, "simplifying about " + number_text(double(dense.size())) + " probes with " +
-                                   std::to_string(o.eps) + " EPs",
-                       pp::estimate::simplify_bytes(double(dense.size()), double(o.eps), row));
+    pp::require_memory(budget, "simplifying about " + number_text(double(dense.size())) + " probes" +
+                                   (eps_given ? " with --eps " + o.eps : std::string()),
+                       pp::estimate::simplify_bytes(double(dense.size()), double(eps_given), row));
 
     pp::OccupancySettings occupancy;
     const double voxel = std::min(s.spacing, 4.0 * s.surface_distance) / 4.0;
@@ -254,64 +319,60 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
                    {"moved", culled.moved}, {"dropped_near_surface", culled.dropped_near_surface},
                    {"surface_distance", s.surface_distance}};
 
-    const auto mask = pp::evaluation_occupancy(s.scene, field, ep_volumes, occupancy);
-    // The unsigned distance field cannot tell the inside of a closed object from free space; the
-    // bake's back-face validity can. Scatter, drop EPs inside geometry, and top up from new seeds.
-    pp::EmbreeDevice device;
-    pp::EmbreeScene embree(device, s.scene);
-    pp::PathTracer tracer(s.scene, embree);
-    std::size_t dropped_eps = 0;
-    const auto scatter_valid = [&](std::size_t count, std::uint64_t seed) {
-        std::vector<glm::vec3> out;
-        for (int round = 0; round < 8 && out.size() < count; ++round) {
-            const auto candidates = pp::scatter_points(*mask, count - out.size(), seed + 0x51ED2701ull * round);
-            const auto validity = pp::point_validity(tracer, candidates, 64, seed, o.threads);
-            for (std::size_t i = 0; i < candidates.size(); ++i) {
-                if (validity[i] <= s.scene.bake.validity_threshold) out.push_back(candidates[i]);
-                else ++dropped_eps;
-            }
-        }
-        return out;
-    };
-    const std::vector<glm::vec3> eps = scatter_valid(o.eps, o.seed);
-    s.validation = scatter_valid(o.validation_eps, o.seed + 0x9E3779B97F4A7C15ull);
-    s.placement["evaluation_points_inside_geometry_dropped"] = dropped_eps;
-    if (eps.empty())
+    s.occupancy = pp::evaluation_occupancy(s.scene, field, ep_volumes, occupancy);
+    s.tracing = std::make_shared<Tracing>(s.scene);
+    // Validation EPs: uniform over the occupancy (an unbiased estimate of the error anywhere in
+    // it); the training EPs follow the bake, when the dense set's stars are known (evaluation_points).
+    s.validation = scatter_outside_geometry(s, o.validation_eps, o.seed + 0x9E3779B97F4A7C15ull, o.threads, false);
+    if (s.validation.empty())
         throw pp::InputError(scene_source + ": no evaluation points: the EP occupancy is empty (the probe or EP volumes lie "
                              "within --surface-distance of surfaces, or --ep-source walkable finds no floor)");
-    s.dense.evaluation_points = eps;
-    s.placement["evaluation_voxels"] = mask->activeVoxelCount();
+    s.placement["evaluation_voxels"] = s.occupancy->activeVoxelCount();
     stages.end();
 
     s.placed = dense;
     return s;
 }
 
-/// Bakes the dense probes (dropping those the validity test finds inside geometry), the ground
-/// truth at the validation EPs, and at the training EPs when the reference is the ground truth.
+inline pp::BakeOptions bake_options(const RunOptions& o, StageReporter& stages) {
+    pp::BakeOptions options;
+    options.threads = o.threads;
+    options.progress = [&stages](std::size_t d, std::size_t t) { return stages.progress(d, t); };
+    return options;
+}
+
+/// Lights or emission that are finite floats can still sum past float range in a bake.
+inline void check_bake_finite(const Setup& s, const std::vector<float>& values) {
+    for (const float v : values)
+        if (!std::isfinite(v))
+            throw pp::InputError(s.source + ": the bake's light is past float range: a light's intensity or a "
+                                 "material's emission is too large");
+}
+
+/// The ground truth at `points` (the bake's settings without virtual offsets: EPs are where they are).
+template <class E>
+std::vector<float> ground_truth_at(const RunOptions& o, const Setup& s, const std::vector<glm::vec3>& points,
+                                   StageReporter& stages) {
+    pp::BakeSettings settings = bake_settings(o, s.scene);
+    settings.virtual_offset = false;
+    std::vector<float> out = pp::bake_points<E>(s.tracing->tracer, points, settings, bake_options(o, stages)).coefficients;
+    check_bake_finite(s, out);
+    return out;
+}
+
+/// Bakes the dense probes (dropping those the validity test finds inside geometry) and the ground
+/// truth at the validation EPs.
 template <class E>
 void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
     const std::vector<glm::vec3> dense = s.placed;
-    const std::vector<glm::vec3> eps = s.dense.evaluation_points;
     pp::BakeSettings settings = bake_settings(o, s.scene);
-    pp::EmbreeDevice device;
-    pp::EmbreeScene embree(device, s.scene);
-    pp::PathTracer tracer(s.scene, embree);
-    pp::BakeOptions options;
-    options.threads = o.threads;
-    options.progress = [&](std::size_t d, std::size_t t) { return stages.progress(d, t); };
+    const pp::PathTracer& tracer = s.tracing->tracer;
+    const pp::BakeOptions options = bake_options(o, stages);
 
     stages.begin("bake " + std::to_string(dense.size()) + " probes");
     const pp::BakeResult baked = pp::bake_points<E>(tracer, dense, settings, options);
     const double bake_seconds = stages.end();
-    // Lights or emission that are finite floats can still sum past float range in a bake.
-    const auto check_finite = [&](const std::vector<float>& values) {
-        for (const float v : values)
-            if (!std::isfinite(v))
-                throw pp::InputError(s.source + ": the bake's light is past float range: a light's intensity or a "
-                                     "material's emission is too large");
-    };
-    check_finite(baked.coefficients);
+    check_bake_finite(s, baked.coefficients);
     s.dense.encoding = E::kName;
     const std::size_t row = 3 * E::kCount;
     std::size_t invalid = 0, offset = 0;
@@ -332,22 +393,80 @@ void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
         throw pp::InputError(s.source + ": only " + std::to_string(s.dense.positions.size()) +
                              " valid probes are left after the bake's validity test (probes that see back faces are inside "
                              "geometry); check the probe volumes and the faces' orientation, or reduce --spacing");
-    settings.virtual_offset = false;  // EPs are where they are
     stages.begin("ground truth at " + std::to_string(s.validation.size()) + " validation EPs");
-    s.validation_truth = pp::bake_points<E>(tracer, s.validation, settings, options).coefficients;
-    check_finite(s.validation_truth);
+    s.validation_truth = ground_truth_at<E>(o, s, s.validation, stages);
     const double truth_seconds = stages.end();
-    if (o.reference == "ground-truth") {
-        stages.begin("ground truth at " + std::to_string(eps.size()) + " EPs");
-        s.dense.reference = pp::bake_points<E>(tracer, eps, settings, options).coefficients;
-        stages.end();
-    }
     s.bake = {{"samples", settings.samples}, {"batches", settings.batches}, {"bounces", settings.bounces},
               {"seed", settings.seed}, {"indirect_only", settings.indirect_only}, {"seconds", bake_seconds},
               {"ground_truth_seconds", truth_seconds}, {"rays", baked.rays},
               {"mean_noise", noise / std::max<std::size_t>(1, s.dense.positions.size())},
               {"dropped_invalid", invalid}, {"virtual_offsets", offset},
               {"validity_threshold", settings.validity_threshold}};
+}
+
+/// The training EPs, placed after the bake over the dense set's stars (ep_coverage.hpp).
+/// --eps auto: --eps-per-probe EPs per dense probe whose star meets the EP occupancy (at least
+/// 1000, at most what half the memory budget holds), stratified over the occupancy, then one EP
+/// in each such star that still holds none. --eps N: N stratified EPs, nothing added. The ground
+/// truth there when --reference ground-truth. Fills s.dense.evaluation_points (and reference),
+/// s.samples and s.evaluation.
+template <class E, class C>
+void place_evaluation_points(const RunOptions& o, Setup& s, StageReporter& stages) {
+    stages.begin("evaluation points");
+    const pp::ResourceBudget budget = budget_of(o.memory_limit_gb, o.time_limit_hours);
+    const double row = 3.0 * E::kCount, n = double(s.dense.positions.size());
+    // Occupancy samples: one per voxel, or a stratified subset of 8 per probe (and at most a
+    // tenth of the memory budget at about 100 bytes each, the connectivity's cost of a point).
+    const double voxels = double(s.occupancy->activeVoxelCount());
+    const std::size_t sample_count = static_cast<std::size_t>(std::min({voxels, 8.0 * n, 1e-3 * budget.memory_bytes}));
+    s.samples = pp::scatter_stratified(*s.occupancy, sample_count, o.seed ^ 0x5A3B1E5D00000000ull);
+    pp::StarCoverage<C> stars(s.dense.positions, s.samples, pp::ConnectivityChoice::parse(o.connectivity, "--connectivity"));
+    const std::size_t given = fixed_eps(o), cap = ep_memory_cap(budget, n, row);
+    const std::size_t wanted = given ? given
+                                     : std::max<std::size_t>(1000, static_cast<std::size_t>(std::ceil(o.eps_per_probe * double(stars.meeting()))));
+    const std::size_t count = given ? given : std::min(wanted, cap);
+    if (count < wanted)
+        s.warnings.push_back("--eps auto: " + std::to_string(wanted) + " EPs wanted (--eps-per-probe " +
+                             number_text(o.eps_per_probe) + "), " + std::to_string(count) +
+                             " placed: half of --memory-limit " + number_text(o.memory_limit_gb) + " GB holds no more");
+    std::vector<glm::vec3> eps = scatter_outside_geometry(s, count, o.seed, o.threads, true);
+    const pp::CoverageReport before = stars.measure(eps);
+    pp::CoverageReport after = before;
+    std::size_t filled = 0;
+    if (!given && !before.uncovered.empty()) {
+        std::vector<glm::vec3> fill;
+        for (const auto i : before.fill) fill.push_back(s.samples[i]);
+        const auto ok = outside_geometry(s, fill, o.seed + 0xF1110000ull, o.threads);
+        for (std::size_t i = 0; i < fill.size(); ++i)
+            if (ok[i] && eps.size() < cap) {
+                eps.push_back(fill[i]);
+                ++filled;
+            }
+        after = stars.measure(eps);
+    }
+    if (eps.empty())
+        throw pp::InputError(s.source + ": no evaluation points: the EP occupancy lies inside geometry");
+    s.dense.evaluation_points = eps;
+    s.placement["evaluation_points_inside_geometry_dropped"] = s.dropped_eps;
+    s.evaluation = {{"mode", given ? "fixed" : "auto"},
+                    {"per_probe_setting", given ? json(nullptr) : json(o.eps_per_probe)},
+                    {"wanted", wanted},
+                    {"memory_cap", cap},
+                    {"scattered", eps.size() - filled},
+                    {"added_to_empty_stars", filled},
+                    {"count", eps.size()},
+                    {"per_dense_probe", double(eps.size()) / std::max(1.0, n)},
+                    {"occupancy_samples", s.samples.size()},
+                    {"probes_meeting_occupancy", stars.meeting()},
+                    {"probes_without_ep_before_fill", before.without_ep},
+                    {"probes_without_ep", after.without_ep},
+                    {"fraction_without_ep", after.fraction_without_ep()}};
+    stages.end();
+    if (o.reference == "ground-truth") {
+        stages.begin("ground truth at " + std::to_string(eps.size()) + " EPs");
+        s.dense.reference = ground_truth_at<E>(o, s, eps, stages);
+        stages.end();
+    }
 }
 
 }  // namespace probeplace_cli

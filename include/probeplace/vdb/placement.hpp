@@ -167,6 +167,16 @@ PROBEPLACE_VDB_INLINE openvdb::MaskGrid::Ptr evaluation_occupancy(const Scene& s
 /// An empty mask gives no points (callers warn).
 PROBEPLACE_VDB_INLINE std::vector<glm::vec3> scatter_points(const openvdb::MaskGrid& mask, std::size_t count, std::uint64_t seed);
 
+/// `count` points stratified over the active voxels of `mask`: the voxels in tree order (leaf by
+/// leaf, so spatially coherent) get floor(count / voxels) or one more point each by systematic
+/// sampling (voxel i gets floor((i + 1) r + u) - floor(i r + u) with r = count / voxels and one
+/// random offset u), each at a uniform random position inside its voxel. Every voxel holds a
+/// point once count >= voxels, and below that the points are spread evenly along the leaves;
+/// a uniform scatter leaves about a third of the voxels empty at one point per voxel.
+/// Exactly `count` points (none for an empty mask); the same seed gives the same points.
+PROBEPLACE_VDB_INLINE std::vector<glm::vec3> scatter_stratified(const openvdb::MaskGrid& mask, std::size_t count,
+                                                               std::uint64_t seed);
+
 }  // namespace probeplace
 
 #if PROBEPLACE_VDB_DEFINITIONS
@@ -548,6 +558,39 @@ PROBEPLACE_VDB_INLINE std::vector<glm::vec3> scatter_points(const openvdb::MaskG
     std::mt19937 random(static_cast<std::mt19937::result_type>(seed ^ (seed >> 32)));
     openvdb::tools::UniformPointScatter<Sink, std::mt19937> scatter(sink, openvdb::Index64(count), random);
     scatter(mask);
+    return out;
+}
+
+// Our own: OpenVDB's DenseUniformPointScatter draws each voxel's count at random (a point per
+// voxel with probability count / voxels below one), which leaves holes the stratification is
+// meant to close, and gives no exact total.
+PROBEPLACE_VDB_INLINE std::vector<glm::vec3> scatter_stratified(const openvdb::MaskGrid& mask, std::size_t count,
+                                                               std::uint64_t seed) {
+    std::vector<glm::vec3> out;
+    const openvdb::Index64 voxels = mask.activeVoxelCount();
+    if (count == 0 || voxels == 0) return out;
+    out.reserve(count);
+    std::mt19937_64 random(seed ^ 0x5BD1E9955BD1E995ull);
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    const double rate = double(count) / double(voxels), offset = unit(random);
+    std::size_t placed = 0, index = 0;
+    for (auto voxel = mask.tree().cbeginValueOn(); voxel; ++voxel) {
+        // Tiles (whole active nodes) count as their voxels, in index order within the tile.
+        openvdb::CoordBBox box;
+        voxel.getBoundingBox(box);
+        for (auto c = box.begin(); c != box.end(); ++c, ++index) {
+            const std::size_t upto = index + 1 == voxels ? count
+                                                         : std::min<std::size_t>(count, static_cast<std::size_t>(
+                                                                                            std::floor((index + 1) * rate + offset)));
+            for (; placed < upto; ++placed) {
+                const openvdb::Coord& ijk = *c;
+                const double dx = unit(random), dy = unit(random), dz = unit(random);
+                const openvdb::Vec3d p =
+                    mask.transform().indexToWorld(openvdb::Vec3d(ijk.x() + dx - 0.5, ijk.y() + dy - 0.5, ijk.z() + dz - 0.5));
+                out.emplace_back(float(p.x()), float(p.y()), float(p.z()));
+            }
+        }
+    }
     return out;
 }
 
