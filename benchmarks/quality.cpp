@@ -99,7 +99,7 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, j
     RunOptions o;
     if (!given) o.builtin = name;
     o.quality = quick ? "draft" : "default";
-    o.eps = quick ? "1500" : "4000";
+    o.eps = quick ? "1500" : "auto";  // auto: the run's default, from the dense set's stars
     o.validation_eps = quick ? 800 : 2000;
     if (name == "sponza") {
         o.spacing = 12.0;
@@ -110,6 +110,7 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, j
     StageReporter stages;
     Setup s = prepare(o, stages, given);
     bake_setup<E>(o, s, stages);
+    place_evaluation_points<E, C>(o, s, stages);
     const std::size_t n = s.dense.positions.size();
     const auto probes = pp::coefficient_rows<E>(s.dense.coefficients);
     std::vector<std::uint32_t> all(n);

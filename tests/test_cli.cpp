@@ -299,3 +299,25 @@ TEST(Cli, BadInputFailsCleanlyWithoutOutput) {
     EXPECT_NE(run("simplify " + dense() + " -o " + path("o.json") + " --directions 0").code, 0);
     EXPECT_FALSE(exists(path("o.json")));
 }
+
+TEST(Cli, SimplifyWarnsWhenTheValidationErrorIsPastTheTolerance) {
+    // 12 EPs in one corner of a 6x3x6 grid: the tolerance holds there and nowhere else.
+    const std::string sparse = path("sparse.json"), out = path("sparse_out.json"), report = path("sparse_report.json");
+    ASSERT_EQ(run("synth -o " + sparse + " --grid 6,3,6 --points 12 --encoding sh2 --seed 4").code, 0);
+    json d = load(sparse);
+    for (auto& p : d["evaluation_points"]) p = {0.1 * p[0].get<double>(), 0.1 * p[1].get<double>(), 0.1 * p[2].get<double>()};
+    write(sparse, d.dump());
+    // Validation points over the whole grid, from synth's own scatter of a larger set.
+    ASSERT_EQ(run("synth -o " + path("spread.json") + " --grid 6,3,6 --points 400 --encoding sh2 --seed 5").code, 0);
+    json v = {{"format", "probeplace/points@1"}, {"points", load(path("spread.json"))["evaluation_points"]}};
+    write(path("spread_points.json"), v.dump());
+    const Result r = run("simplify " + sparse + " -o " + out + " --report " + report + " --validation " + path("spread_points.json"));
+    ASSERT_EQ(r.code, 0) << r.err;
+    const json rep = load(report);
+    ASSERT_GT(rep["validation_error_percent"].get<double>(), 3.25);
+    EXPECT_NE(r.err.find("warning: the error at --validation " + path("spread_points.json")), std::string::npos) << r.err;
+    // Enough EPs: no warning.
+    const Result fine = run("simplify " + path("spread.json") + " -o " + path("spread_out.json") + " --validation " + path("spread_points.json"));
+    ASSERT_EQ(fine.code, 0) << fine.err;
+    EXPECT_EQ(fine.err.find("warning"), std::string::npos) << fine.err;
+}

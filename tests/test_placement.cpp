@@ -169,6 +169,59 @@ TEST(Scatter, CountExactPointsInActiveVoxelsUniformDensity) {
     EXPECT_NEAR(chi2, voxels - 1.0, 5.0 * std::sqrt(2.0 * (voxels - 1.0)));
 }
 
+TEST(Scatter, StratifiedFillsEveryVoxelAndEveryStratumToItsShare) {
+    const Scene s = builtin_scene("cornell-box");
+    const DistanceField field = scene_distance_field(s, 0.05, 0.3);
+    OccupancySettings settings;
+    settings.voxel_size = 0.05;
+    settings.clearance = 0.1;
+    const auto mask = evaluation_occupancy(s, field, boxes_of(s), settings);
+    const std::size_t voxels = mask->activeVoxelCount();
+    ASSERT_GT(voxels, 20 * kStratumVoxels);
+    // The voxels in tree order, with their stratum (kStratumVoxels consecutive voxels each).
+    std::map<openvdb::Coord, std::size_t> stratum;
+    for (auto it = mask->cbeginValueOn(); it; ++it) stratum[it.getCoord()] = stratum.size() / kStratumVoxels;
+    ASSERT_EQ(stratum.size(), voxels);
+    const std::size_t strata = (voxels + kStratumVoxels - 1) / kStratumVoxels;
+    const auto count_per = [&](const std::vector<glm::vec3>& points, std::map<openvdb::Coord, int>& per_voxel,
+                               std::vector<int>& per_stratum) {
+        per_voxel.clear();
+        per_stratum.assign(strata, 0);
+        for (const auto& p : points) {
+            const openvdb::Coord c = mask->transform().worldToIndexCellCentered(openvdb::Vec3d(p.x, p.y, p.z));
+            const auto found = stratum.find(c);
+            ASSERT_NE(found, stratum.end()) << "a point outside the active voxels";
+            ++per_voxel[c];
+            ++per_stratum[found->second];
+        }
+    };
+    std::map<openvdb::Coord, int> per_voxel;
+    std::vector<int> per_stratum;
+    for (const double per : {0.1, 1.0, 2.5}) {
+        const std::size_t count = static_cast<std::size_t>(per * double(voxels));
+        const auto points = scatter_stratified(*mask, count, 4);
+        ASSERT_EQ(points.size(), count) << per;
+        EXPECT_EQ(points, scatter_stratified(*mask, count, 4));
+        EXPECT_NE(points, scatter_stratified(*mask, count, 5));
+        count_per(points, per_voxel, per_stratum);
+        // Every stratum within one point of its share (the last one may be short).
+        for (std::size_t j = 0; j + 1 < strata; ++j)
+            EXPECT_LE(std::fabs(per_stratum[j] - per * double(kStratumVoxels)), 1.0 + 1e-9) << per << " stratum " << j;
+        // Every voxel floor or ceil of the rate at and above one point per voxel.
+        if (per >= 1.0) {
+            EXPECT_EQ(per_voxel.size(), voxels) << per;
+            for (const auto& [c, n] : per_voxel) EXPECT_LE(std::fabs(n - per), 1.0 - 1e-9) << per;
+        } else {
+            for (const auto& [c, n] : per_voxel) EXPECT_EQ(n, 1);  // the remainder goes to distinct voxels
+        }
+    }
+    // The contrast: a uniform scatter of one point per voxel leaves about 1/e of them empty.
+    const auto uniform = scatter_points(*mask, voxels, 4);
+    count_per(uniform, per_voxel, per_stratum);
+    EXPECT_NEAR(1.0 - double(per_voxel.size()) / double(voxels), std::exp(-1.0), 0.02);
+    EXPECT_TRUE(scatter_stratified(*mask, 0, 1).empty());
+}
+
 TEST(Scatter, WalkableBandLiesAboveFloorsOnly) {
     for (const char* name : {"cornell-box", "two-rooms"}) {
         const Scene s = builtin_scene(name);

@@ -70,6 +70,13 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds, pp::
     std::printf("probeplace simplify: %zu -> %zu probes, error %f%% on %zu EPs, stop: %s, %f s\n", in.positions.size(),
                 r.kept_ids.size(), r.error_percent, in.evaluation_points.size(), pp::to_string(r.record.stop),
                 r.simplify_seconds);
+    // The tolerance promises nothing where the EPs do not look (probeplace run's gate adds EPs).
+    if (r.validation_error_percent && r.record.stop != pp::StopReason::target && r.record.stop != pp::StopReason::cancelled &&
+        *r.validation_error_percent > o.tolerance + 0.25)
+        std::fprintf(stderr,
+                     "probeplace simplify: warning: the error at --validation %s is %.3f%%, past --tolerance %g%% (%.3f%% at "
+                     "the EPs): the input's EPs are too sparse to hold the tolerance elsewhere; give more EPs\n",
+                     o.validation.c_str(), *r.validation_error_percent, o.tolerance, r.error_percent);
     return 0;
 }
 

@@ -175,7 +175,7 @@ struct GatedResult {
     bool held = false;
     /// Why no more EPs were added: "held", "rounds" (max_rounds spent), "points" (max_points
     /// reached), "no samples" (the failing cells hold no unused sample), "not a tolerance stop"
-    /// (a target count or fraction stopped the run: the tolerance made no promise).
+    /// (a target count or fraction, or a cancel, stopped the run: the tolerance made no promise).
     std::string ended;
 };
 
@@ -242,7 +242,8 @@ GatedResult simplify_with_gate(const ProbeSet& dense, SimplifyRequest request, c
             finish_round("held");
             break;
         }
-        if (out.result.record.stop != StopReason::tolerance) { finish_round("not a tolerance stop"); break; }
+        const StopReason stop = out.result.record.stop;
+        if (stop == StopReason::target || stop == StopReason::cancelled) { finish_round("not a tolerance stop"); break; }
         if (round >= gate.max_rounds) { finish_round("rounds"); break; }
         if (gate.max_points && work.evaluation_points.size() >= gate.max_points) { finish_round("points"); break; }
         // Where the EPs misjudge the kept set: cells whose validation points' mean error is above

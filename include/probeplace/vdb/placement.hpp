@@ -167,12 +167,18 @@ PROBEPLACE_VDB_INLINE openvdb::MaskGrid::Ptr evaluation_occupancy(const Scene& s
 /// An empty mask gives no points (callers warn).
 PROBEPLACE_VDB_INLINE std::vector<glm::vec3> scatter_points(const openvdb::MaskGrid& mask, std::size_t count, std::uint64_t seed);
 
-/// `count` points stratified over the active voxels of `mask`: the voxels in tree order (leaf by
-/// leaf, so spatially coherent) get floor(count / voxels) or one more point each by systematic
-/// sampling (voxel i gets floor((i + 1) r + u) - floor(i r + u) with r = count / voxels and one
-/// random offset u), each at a uniform random position inside its voxel. Every voxel holds a
-/// point once count >= voxels, and below that the points are spread evenly along the leaves;
-/// a uniform scatter leaves about a third of the voxels empty at one point per voxel.
+/// Active voxels per stratum of scatter_stratified: a leaf node's worth, in tree order.
+constexpr std::size_t kStratumVoxels = 512;
+
+/// `count` points stratified over the active voxels of `mask`. The voxels, in tree order (leaf by
+/// leaf, so spatially coherent), form strata of kStratumVoxels; stratum j gets its share of the
+/// count by systematic sampling (floor(c_j r + u) - floor(c_{j-1} r + u) with c_j the voxels up
+/// to its end, r = count / voxels and one random offset u), so every stratum holds within one
+/// point of its expected count. Inside a stratum each voxel gets floor(m / s) points and the
+/// remainder goes to distinct voxels drawn at random; each point lies uniformly in its voxel.
+/// So every voxel holds a point once count >= voxels (a uniform scatter leaves a third of them
+/// empty at one point per voxel), and below that no leaf-sized region is left out or crowded.
+/// Random, not regular, inside a stratum: a regular pick would alias with probe grids.
 /// Exactly `count` points (none for an empty mask); the same seed gives the same points.
 PROBEPLACE_VDB_INLINE std::vector<glm::vec3> scatter_stratified(const openvdb::MaskGrid& mask, std::size_t count,
                                                                std::uint64_t seed);
@@ -573,24 +579,46 @@ PROBEPLACE_VDB_INLINE std::vector<glm::vec3> scatter_stratified(const openvdb::M
     std::mt19937_64 random(seed ^ 0x5BD1E9955BD1E995ull);
     std::uniform_real_distribution<double> unit(0.0, 1.0);
     const double rate = double(count) / double(voxels), offset = unit(random);
-    std::size_t placed = 0, index = 0;
-    for (auto voxel = mask.tree().cbeginValueOn(); voxel; ++voxel) {
-        // Tiles (whole active nodes) count as their voxels, in index order within the tile.
-        openvdb::CoordBBox box;
-        voxel.getBoundingBox(box);
-        for (auto c = box.begin(); c != box.end(); ++c, ++index) {
-            const std::size_t upto = index + 1 == voxels ? count
-                                                         : std::min<std::size_t>(count, static_cast<std::size_t>(
-                                                                                            std::floor((index + 1) * rate + offset)));
-            for (; placed < upto; ++placed) {
-                const openvdb::Coord& ijk = *c;
+    std::size_t placed = 0, seen = 0;
+    std::vector<openvdb::Coord> block;
+    std::vector<std::uint32_t> extra;
+    block.reserve(kStratumVoxels);
+    // One block: its share of the count by systematic sampling over the blocks, floor(m / s) in
+    // each voxel and the rest in distinct voxels drawn at random (a partial Fisher-Yates shuffle).
+    const auto place_block = [&] {
+        seen += block.size();
+        const std::size_t upto =
+            seen == voxels ? count : std::min<std::size_t>(count, static_cast<std::size_t>(std::floor(double(seen) * rate + offset)));
+        const std::size_t m = upto - placed, each = m / block.size(), rest = m % block.size();
+        extra.assign(block.size(), 0);
+        std::vector<std::uint32_t> order(block.size());
+        for (std::uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+        for (std::size_t i = 0; i < rest; ++i) {
+            const std::size_t j = i + static_cast<std::size_t>(unit(random) * double(order.size() - i));
+            std::swap(order[i], order[std::min(j, order.size() - 1)]);
+            extra[order[i]] = 1;
+        }
+        for (std::size_t v = 0; v < block.size(); ++v)
+            for (std::size_t k = 0; k < each + extra[v]; ++k) {
                 const double dx = unit(random), dy = unit(random), dz = unit(random);
+                const openvdb::Coord& ijk = block[v];
                 const openvdb::Vec3d p =
                     mask.transform().indexToWorld(openvdb::Vec3d(ijk.x() + dx - 0.5, ijk.y() + dy - 0.5, ijk.z() + dz - 0.5));
                 out.emplace_back(float(p.x()), float(p.y()), float(p.z()));
             }
+        placed = upto;
+        block.clear();
+    };
+    for (auto voxel = mask.tree().cbeginValueOn(); voxel; ++voxel) {
+        // Tiles (whole active nodes) count as their voxels, in index order within the tile.
+        openvdb::CoordBBox box;
+        voxel.getBoundingBox(box);
+        for (auto c = box.begin(); c != box.end(); ++c) {
+            block.push_back(*c);
+            if (block.size() == kStratumVoxels) place_block();
         }
     }
+    if (!block.empty()) place_block();
     return out;
 }
 
