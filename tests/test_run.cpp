@@ -360,3 +360,15 @@ TEST(Run, FixedEpsKeepTheirCountAndAFailedGateWarnsNamingEps) {
     EXPECT_NE(r.err.find("--eps 40 keeps a fixed count"), std::string::npos) << r.err;
     EXPECT_NE(read_file(d + "/summary.txt").find("gate NOT held"), std::string::npos);
 }
+
+TEST(Run, ASurfaceDistanceFarBelowTheSpacingRuns) {
+    // A clearance of spacing / 20: the distance field's band is widened for the EP occupancy's
+    // voxels (a quarter of the spacing) instead of failing with a message that names no option.
+    const std::string d = root() + "/near_surfaces";
+    const Result r = run("--builtin cornell-box --spacing 0.3 --surface-distance 0.015 --samples 128 --eps 300 "
+                         "--validation-eps 100 --out " + d);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const json report = json::parse(read_file(d + "/report.json"));
+    EXPECT_EQ(report["placement"]["surface_distance"].get<double>(), 0.015);
+    EXPECT_GT(report["kept_probes"].get<std::size_t>(), 0u);
+}

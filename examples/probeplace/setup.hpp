@@ -303,7 +303,10 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
         if (o.ep_source == "walkable") b.min.y -= static_cast<float>(occupancy.band_max);
         region.push_back(b);
     }
-    const double band = s.surface_distance + 4.0 * voxel * std::sqrt(3.0);
+    // The band covers the culling (the clearance and four voxel diagonals) and the EP occupancy,
+    // whose voxels (at least a quarter of the spacing) must see the clearance plus their diagonal.
+    const double band = std::max(s.surface_distance + 4.0 * voxel * std::sqrt(3.0),
+                                 s.surface_distance + occupancy.voxel_size * std::sqrt(3.0) + voxel);
     pp::require_memory(budget,
                        "the distance field at voxel " + number_text(voxel) + " (from " + spacing_text +
                            (o.surface_distance > 0 ? " and --surface-distance " + number_text(s.surface_distance) : "") + ")",
@@ -425,6 +428,9 @@ void place_evaluation_points(const RunOptions& o, Setup& s, StageReporter& stage
     const std::size_t wanted = given ? given
                                      : std::max<std::size_t>(1000, static_cast<std::size_t>(std::ceil(o.eps_per_probe * double(stars.meeting()))));
     const std::size_t count = given ? given : std::min(wanted, cap);
+    if (count == 0)
+        throw pp::ResourceError("--eps auto: half of --memory-limit " + number_text(o.memory_limit_gb) + " GB holds no EP beside " +
+                                std::to_string(s.dense.positions.size()) + " dense probes; raise --memory-limit or give --eps N");
     if (count < wanted)
         s.warnings.push_back("--eps auto: " + std::to_string(wanted) + " EPs wanted (--eps-per-probe " +
                              number_text(o.eps_per_probe) + "), " + std::to_string(count) +
@@ -463,6 +469,9 @@ void place_evaluation_points(const RunOptions& o, Setup& s, StageReporter& stage
                     {"fraction_without_ep", after.fraction_without_ep()}};
     stages.end();
     if (o.reference == "ground-truth") {
+        const pp::BakeSettings bake = bake_settings(o, s.scene);
+        pp::require_time(budget, "the ground truth at " + std::to_string(eps.size()) + " EPs (--reference ground-truth, --eps " + o.eps + ")",
+                         pp::estimate::bake_seconds(double(eps.size()), bake.samples, bake.bounces, thread_count(o.threads)));
         stages.begin("ground truth at " + std::to_string(eps.size()) + " EPs");
         s.dense.reference = ground_truth_at<E>(o, s, eps, stages);
         stages.end();

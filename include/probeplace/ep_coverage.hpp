@@ -2,13 +2,14 @@
 /// @brief Where the EPs look: which probes' stars meet the EP occupancy and hold no EP (the
 /// probes the simplifier would remove for free), and the occupancy samples in the cells of a
 /// kept set where held-out points show large errors. What `probeplace run` uses to scale and
-/// place its EPs and to run the validation gate (docs/method.md, "EP coverage"). Needs the core
-/// and the k-nearest layer, like simplify_probe_set.hpp.
+/// place its EPs and to run the validation gate (README, "The tool"; docs/formats.md, report@1
+/// `evaluation` and `validation_gate`). Needs the core and the k-nearest layer, like
+/// simplify_probe_set.hpp.
 ///
 /// A probe's **star** is every point whose interpolation reads it with a positive weight: the
 /// union of its Delaunay tetrahedra, or the points of which it is one of the k nearest. Whether a
 /// star meets the occupancy is decided on occupancy samples (for example one random point per
-/// occupancy voxel, vdb::scatter_stratified at the voxel count), so a star that meets the
+/// occupancy voxel: scatter_stratified of the vdb layer at the voxel count), so a star that meets the
 /// occupancy in less than a voxel may be missed.
 ///
 /// ```
