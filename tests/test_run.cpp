@@ -372,3 +372,25 @@ TEST(Run, ASurfaceDistanceFarBelowTheSpacingRuns) {
     EXPECT_EQ(report["placement"]["surface_distance"].get<double>(), 0.015);
     EXPECT_GT(report["kept_probes"].get<std::size_t>(), 0u);
 }
+
+TEST(Run, GroundTruthReferenceCoversEveryEpTheGateAdds) {
+    const std::string d = root() + "/truth";
+    const Result r = run("--builtin cornell-box --spacing 0.3 --samples 128 --validation-eps 200 --seed 7 "
+                         "--reference ground-truth --out " + d);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const json report = json::parse(read_file(d + "/report.json"));
+    const ProbeSet dense = read_probe_set_vdb(d + "/dense.vdb");
+    ASSERT_EQ(dense.reference.size(), dense.evaluation_points.size() * dense.row());
+    EXPECT_EQ(dense.evaluation_points.size(), report["validation_gate"]["rounds"].back()["evaluation_points"].get<std::size_t>());
+    // The training error against the stored ground truth, recomputed from scratch.
+    const ProbeSet kept = read_probe_set(d + "/probes.json");
+    const auto probes = coefficient_rows<SH3>(dense.coefficients);
+    const std::vector<std::uint32_t> ids(kept.source_indices.begin(), kept.source_indices.end());
+    const auto values = interpolate_subset<SH3, DelaunayConnectivity>(dense.positions, ids, probes, dense.evaluation_points, 0.0, 0);
+    const auto truth = coefficient_rows<SH3>(dense.reference);
+    Metric<SH3> m(MetricSettings{});
+    m.set_reference(truth.data(), truth.size());
+    double sum = 0.0;
+    for (std::size_t i = 0; i < values.size(); ++i) sum += m.point_error(i, values[i]);
+    EXPECT_NEAR(m.to_percent(sum), report["error_percent"].get<double>(), 1e-6);
+}
