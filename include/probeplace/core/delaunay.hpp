@@ -48,12 +48,14 @@
 #pragma once
 
 #include <algorithm>
+#include <functional>
 #include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <limits>
 #include <string>
+#include <queue>
 #include <unordered_set>
 #include <utility>
 #include <vector>
@@ -1386,29 +1388,63 @@ private:
         for (int j = 0; j < 3; ++j) loc.face[j] = ids[j];
     }
 
-    /// The outside rule: nearest hull triangle among those visible from q (breadth-first over
-    /// the infinite tetrahedra that see q, starting from `start`). The nearest point of a convex
-    /// polytope to an outside point lies on a face that sees the point.
+    /// Squared distance from q to the hull triangle of infinite tetrahedron t (as consider_hull_face).
+    double hull_face_distance(const detail::TetMesh& m, std::uint32_t t, const double* q) const {
+        const Tet& tt = m.tets[t];
+        const int k = detail::TetMesh::infinite_index(tt);
+        std::uint32_t ids[3] = {tt.v[detail::kFace[k][0]], tt.v[detail::kFace[k][1]], tt.v[detail::kFace[k][2]]};
+        detail::sort_ids<3>(ids);
+        const double* c = xyz_.data();
+        double w[3];
+        return detail::closest_on_triangle(c + 3 * std::size_t(ids[0]), c + 3 * std::size_t(ids[1]),
+                                           c + 3 * std::size_t(ids[2]), q, w);
+    }
+
+    /// The outside rule: nearest hull triangle among those visible from q (the infinite
+    /// tetrahedra that see q, connected to `start`). The nearest point of a convex polytope to an
+    /// outside point lies on a face that sees the point. Best-first by distance: a face is
+    /// expanded while it is no farther than the best found (plus a rounding slack), and the search
+    /// ends at the first that is farther. This finds what examining every visible face finds:
+    /// the visible surface points within any distance r of q are the first hits of the rays from
+    /// q into the convex set hull-and-ball(q, r), a connected set, so every face within the best
+    /// distance is reachable from the best face through faces within it (the slack keeps faces
+    /// that tie up to rounding, around a shared edge or vertex, on the way). On a grid's planar
+    /// side a point sees thousands of faces and this examines a few.
     Location clamp_to_hull(const detail::TetMesh& m, const double* q, std::uint32_t start) const {
-        std::vector<std::uint32_t> queue{start};
-        std::unordered_set<std::uint32_t> seen{start};
+        struct Entry {
+            double d2;
+            std::uint32_t t;
+            bool operator>(const Entry& o) const { return d2 > o.d2 || (d2 == o.d2 && t > o.t); }
+        };
+        std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
+        std::vector<std::uint32_t> seen{start};
+        std::unordered_set<std::uint32_t> seen_many;  // past kLinear entries
+        constexpr std::size_t kLinear = 48;
+        const auto visit = [&](std::uint32_t t) {  // false if t was seen already
+            if (seen.size() < kLinear) {
+                if (std::find(seen.begin(), seen.end(), t) != seen.end()) return false;
+                seen.push_back(t);
+                if (seen.size() == kLinear) seen_many.insert(seen.begin(), seen.end());
+                return true;
+            }
+            return seen_many.insert(t).second;
+        };
+        open.push({hull_face_distance(m, start, q), start});
         double best = INFINITY;
         Location loc;
-        for (std::size_t head = 0; head < queue.size(); ++head) {
-            const std::uint32_t t = queue[head];
-            consider_hull_face(m, t, q, best, loc);
-            const Tet& tt = m.tets[t];
+        while (!open.empty()) {
+            const Entry e = open.top();
+            open.pop();
+            if (e.d2 > best + 1e-9 * best) break;
+            consider_hull_face(m, e.t, q, best, loc);
+            const Tet& tt = m.tets[e.t];
             const int k = detail::TetMesh::infinite_index(tt);
             for (int j = 0; j < 4; ++j) {
                 if (j == k) continue;
                 const std::uint32_t nb = tt.n[j] >> 2;
-                if (seen.count(nb)) continue;
                 const Tet& nt = m.tets[nb];
                 const int nk = detail::TetMesh::infinite_index(nt);
-                if (nk >= 0 && m.face_orient(nt, nk, q) > 0) {
-                    seen.insert(nb);
-                    queue.push_back(nb);
-                }
+                if (nk >= 0 && m.face_orient(nt, nk, q) > 0 && visit(nb)) open.push({hull_face_distance(m, nb, q), nb});
             }
         }
         if (loc.tet == kNone) throw Error("DelaunayTriangulation: no hull face for an outside point");
