@@ -685,13 +685,11 @@ TEST(Delaunay, LocationAgreesWithBruteForce) {
     }
 }
 
-TEST(Delaunay, OutsidePointsNearAPlanarGridSideAreClampedToTheNearestHullPoint) {
-    // A 12 x 4 x 12 grid: each side of the hull is hundreds of coplanar triangles that all see a
-    // point just outside it, the case the best-first search of clamp_to_hull prunes.
-    std::vector<glm::vec3> p;
-    for (int i = 0; i < 12; ++i)
-        for (int j = 0; j < 4; ++j)
-            for (int k = 0; k < 12; ++k) p.push_back({i / 11.0f, j / 3.0f, k / 11.0f});
+namespace {
+/// Triangulates `p`, locates every query, and checks each clamped one against the nearest point
+/// of every hull triangle (the faces the exported tetrahedra use once): the clamped point is that
+/// near, and its face is a hull face. Returns how many queries were clamped.
+int check_outside_rule(const std::vector<glm::dvec3>& p, const std::vector<glm::dvec3>& queries) {
     DelaunayTriangulation dt;
     dt.build(p.data(), p.size());
     std::map<std::array<std::uint32_t, 3>, int> faces;
@@ -703,53 +701,9 @@ TEST(Delaunay, OutsidePointsNearAPlanarGridSideAreClampedToTheNearestHullPoint) 
             std::sort(f.begin(), f.end());
             ++faces[f];
         }
-    std::mt19937 rng(4);
-    std::uniform_real_distribution<double> u(-0.2, 1.2), near(-0.05, 0.0);
     int outside = 0;
-    for (int i = 0; i < 600; ++i) {
-        glm::dvec3 q(u(rng), u(rng), u(rng));
-        if (i % 3 == 0) q.y = near(rng);                      // just below the floor side
-        if (i % 3 == 1) q.x = 1.0 - near(rng);               // just beyond the x = 1 side
-        if (i % 7 == 0) q = glm::dvec3(std::round(q.x * 11) / 11, -0.01, std::round(q.z * 11) / 11);  // over a vertex
-        const Location loc = dt.locate(q);
-        if (!loc.clamped) continue;
-        ++outside;
-        double best = INFINITY;
-        for (const auto& [f, count] : faces) {
-            if (count != 1) continue;
-            double w[3];
-            const glm::dvec3 a(p[f[0]]), b(p[f[1]]), c(p[f[2]]);
-            best = std::min(best, detail::closest_on_triangle(&a.x, &b.x, &c.x, &q.x, w));
-        }
-        glm::dvec3 r(0.0);
-        for (int k = 0; k < 4; ++k) r += loc.weights[k] * glm::dvec3(p[loc.vertices[k]]);
-        EXPECT_NEAR(glm::dot(r - q, r - q), best, 1e-12) << i;
-        // The chosen face is a hull face holding the clamped point.
-        std::array<std::uint32_t, 3> f{loc.face[0], loc.face[1], loc.face[2]};
-        EXPECT_EQ(faces[f], 1) << i;
-    }
-    EXPECT_GT(outside, 300);
-}
-
-TEST(Delaunay, OutsidePointsAreClampedToTheNearestHullPoint) {
-    const auto p = random_points(400, 6);
-    DelaunayTriangulation dt;
-    dt.build(p.data(), p.size());
-    // Hull triangles from the exported tetrahedra: faces used once.
-    std::map<std::array<std::uint32_t, 3>, int> faces;
-    for (const auto& t : dt.tetrahedra())
-        for (int k = 0; k < 4; ++k) {
-            std::array<std::uint32_t, 3> f;
-            for (int j = 0, m = 0; j < 4; ++j)
-                if (j != k) f[m++] = t[j];
-            std::sort(f.begin(), f.end());
-            ++faces[f];
-        }
-    std::mt19937 rng(2);
-    std::uniform_real_distribution<double> u(-0.5, 1.5);
-    int outside = 0;
-    for (int i = 0; i < 200; ++i) {
-        const glm::dvec3 q(u(rng), u(rng), u(rng));
+    for (std::size_t i = 0; i < queries.size(); ++i) {
+        const glm::dvec3& q = queries[i];
         const Location loc = dt.locate(q);
         if (!loc.clamped) continue;
         ++outside;
@@ -761,7 +715,38 @@ TEST(Delaunay, OutsidePointsAreClampedToTheNearestHullPoint) {
         }
         glm::dvec3 r(0.0);
         for (int k = 0; k < 4; ++k) r += loc.weights[k] * p[loc.vertices[k]];
-        EXPECT_NEAR(glm::dot(r - q, r - q), best, 1e-12);
+        EXPECT_NEAR(glm::dot(r - q, r - q), best, 1e-12) << "query " << i;
+        const std::array<std::uint32_t, 3> f{loc.face[0], loc.face[1], loc.face[2]};
+        EXPECT_EQ(faces[f], 1) << "query " << i;
     }
-    EXPECT_GT(outside, 100);
+    return outside;
+}
+}  // namespace
+
+TEST(Delaunay, OutsidePointsAreClampedToTheNearestHullPoint) {
+    std::mt19937 rng(2);
+    std::uniform_real_distribution<double> u(-0.5, 1.5);
+    std::vector<glm::dvec3> queries;
+    for (int i = 0; i < 200; ++i) queries.emplace_back(u(rng), u(rng), u(rng));
+    EXPECT_GT(check_outside_rule(random_points(400, 6), queries), 100);
+}
+
+TEST(Delaunay, OutsidePointsNearAPlanarGridSideAreClampedToTheNearestHullPoint) {
+    // A 12 x 4 x 12 grid: each side of the hull is hundreds of coplanar triangles that all see a
+    // point just outside it, the case the best-first search of clamp_to_hull prunes.
+    std::vector<glm::dvec3> p;
+    for (int i = 0; i < 12; ++i)
+        for (int j = 0; j < 4; ++j)
+            for (int k = 0; k < 12; ++k) p.push_back({i / 11.0, j / 3.0, k / 11.0});
+    std::mt19937 rng(4);
+    std::uniform_real_distribution<double> u(-0.2, 1.2), near(-0.05, 0.0);
+    std::vector<glm::dvec3> queries;
+    for (int i = 0; i < 600; ++i) {
+        glm::dvec3 q(u(rng), u(rng), u(rng));
+        if (i % 3 == 0) q.y = near(rng);         // just below the floor side
+        if (i % 3 == 1) q.x = 1.0 - near(rng);  // just beyond the x = 1 side
+        if (i % 7 == 0) q = glm::dvec3(std::round(q.x * 11) / 11, -0.01, std::round(q.z * 11) / 11);  // below a vertex
+        queries.push_back(q);
+    }
+    EXPECT_GT(check_outside_rule(p, queries), 300);
 }
