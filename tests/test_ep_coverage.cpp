@@ -302,6 +302,10 @@ TEST(ValidationGate, AddsEpsInFailingCellsUntilTheValidationErrorHolds) {
     EXPECT_NEAR(g.result.validation_error_percent.value(), g.rounds.back().validation_percent, 0.0);
     EXPECT_NEAR(g.result.error_percent, g.rounds.back().training_percent, 0.0);
     EXPECT_LE(g.result.error_percent, 3.0 + 1e-9);
+    // Not fitted to the validation points: on 3,000 fresh points the kept set is as good.
+    const double fresh = validation_error_from_scratch(dense, g.result.kept_ids, uniform_points(3000, 99), q.metric);
+    std::printf("fresh points: %.3f%% (validation %.3f%%)\n", fresh, g.rounds.back().validation_percent);
+    EXPECT_LE(fresh, 3.0 + 2.0 * gate.margin_points);
     // The same request on the final EPs alone gives the same kept set: rounds start from the dense set.
     SimplifyRequest again = q;
     again.spatial_order = true;
