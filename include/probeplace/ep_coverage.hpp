@@ -208,8 +208,8 @@ std::vector<double> point_errors(const ProbeSet& dense, const std::vector<std::u
 /// the cell is sampled too thinly to see its error), add EPs there from `samples` (each such cell
 /// gets max(min_per_cell, the EPs it holds) more, and enough to reach twice the mean EP density
 /// over the samples, evenly spread over its unused samples), and simplify again from the dense
-/// set. EPs are added only in cells, never at the validation
-/// points themselves, so the validation points stay held out and measure the cells' error.
+/// set. EPs are added only in cells, never at the validation points themselves, so the
+/// validation points stay held out and measure the cells' error.
 ///   accept(points) -> a flag per point: 1 where an added EP may stand (for example outside
 ///   geometry); reference(points) -> their reference rows, for inputs with a reference (the
 ///   ground truth), else not called.
