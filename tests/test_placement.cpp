@@ -138,13 +138,20 @@ TEST(Placement, CullingKeepsOnlyProbesFarFromEveryTriangle) {
     for (const auto& q : moved) ASSERT_GE(distance_to_scene(s, glm::dvec3(q)), min_distance);
 }
 
-TEST(Scatter, CountExactPointsInActiveVoxelsUniformDensity) {
-    const Scene s = builtin_scene("cornell-box");
+namespace {
+/// The Cornell box's free-space EP occupancy at `voxel`, 0.1 clear of surfaces.
+openvdb::MaskGrid::Ptr cornell_occupancy(const Scene& s, double voxel) {
     const DistanceField field = scene_distance_field(s, 0.05, 0.3);
     OccupancySettings settings;
-    settings.voxel_size = 0.1;
+    settings.voxel_size = voxel;
     settings.clearance = 0.1;
-    const auto mask = evaluation_occupancy(s, field, boxes_of(s), settings);
+    return evaluation_occupancy(s, field, boxes_of(s), settings);
+}
+}  // namespace
+
+TEST(Scatter, CountExactPointsInActiveVoxelsUniformDensity) {
+    const Scene s = builtin_scene("cornell-box");
+    const auto mask = cornell_occupancy(s, 0.1);
     ASSERT_GT(mask->activeVoxelCount(), 1000u);
     const std::size_t count = 30000;
     const auto points = scatter_points(*mask, count, 9);
@@ -171,11 +178,7 @@ TEST(Scatter, CountExactPointsInActiveVoxelsUniformDensity) {
 
 TEST(Scatter, StratifiedFillsEveryVoxelAndEveryStratumToItsShare) {
     const Scene s = builtin_scene("cornell-box");
-    const DistanceField field = scene_distance_field(s, 0.05, 0.3);
-    OccupancySettings settings;
-    settings.voxel_size = 0.05;
-    settings.clearance = 0.1;
-    const auto mask = evaluation_occupancy(s, field, boxes_of(s), settings);
+    const auto mask = cornell_occupancy(s, 0.05);
     const std::size_t voxels = mask->activeVoxelCount();
     ASSERT_GT(voxels, 20 * kStratumVoxels);
     // The voxels in tree order, with their stratum (kStratumVoxels consecutive voxels each).
