@@ -47,7 +47,7 @@ foreach(_t test_scene test_bake)
 endforeach()
 
 probeplace_test(test_placement vdb test_placement.cpp)
-target_link_libraries(test_placement PRIVATE probeplace_vdb_compiled probeplace::scene)
+target_link_libraries(test_placement PRIVATE probeplace_vdb_compiled probeplace::scene probeplace::bake)
 probeplace_uses_openmesh(test_placement)
 
 probeplace_test(test_vdb vdb test_vdb.cpp)

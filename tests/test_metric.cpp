@@ -220,3 +220,34 @@ TEST(Metric, PointErrorFollowsTheContractInEveryMode) {
     check_against_contract<SH3>(2);
     check_against_contract<AmbientCube>(3);
 }
+
+TEST(Metric, ErrorFiguresFollowTheirClosedForms) {
+    // EP k (1..100) has a constant reference of luminance k and a value (1 + k/100) times it: the
+    // per-EP error is k% in every direction, so the metric is the mean 50.5%, the median 50%
+    // (nearest rank), the 90th percentile 90%, and the energy-weighted error
+    // sum k * k/100 / sum k = 338350 / 505000 = 67.0%.
+    std::vector<SH2::Coefficients> reference, values;
+    for (int k = 1; k <= 100; ++k) {
+        reference.push_back(constant(glm::vec3(float(k))));
+        values.push_back(constant(glm::vec3(float(k) * (1.0f + k / 100.0f))));
+    }
+    for (const int directions : {0, 32}) {
+        MetricSettings settings;
+        settings.directions = directions;
+        const ErrorFigures f = error_figures<SH2>(settings, values, reference);
+        EXPECT_EQ(f.points, 100u);
+        EXPECT_NEAR(f.metric_percent, 50.5, 1e-4) << directions;
+        EXPECT_NEAR(f.median_percent, 50.0, 1e-4) << directions;
+        EXPECT_NEAR(f.p90_percent, 90.0, 1e-4) << directions;
+        EXPECT_NEAR(f.energy_percent, 100.0 * 338350.0 / 505000.0, 1e-4) << directions;
+    }
+    // One dark EP next to bright light: it dominates the metric, not the energy-weighted error.
+    std::vector<SH2::Coefficients> ref2(99, constant(glm::vec3(1.0f))), val2 = ref2;
+    ref2.push_back(constant(glm::vec3(0.01f)));
+    val2.push_back(constant(glm::vec3(1.01f)));  // 100x too bright
+    const ErrorFigures dark = error_figures<SH2>(MetricSettings{}, val2, ref2);
+    EXPECT_NEAR(dark.metric_percent, 100.0, 1e-3);                       // (1.0 / 0.01) / 100 EPs = 100%
+    EXPECT_NEAR(dark.energy_percent, 100.0 * 1.0 / 99.01, 1e-3);         // 1.0 / (99 + 0.01)
+    EXPECT_NEAR(dark.median_percent, 0.0, 1e-9);
+    EXPECT_THROW(error_figures<SH2>(MetricSettings{}, val2, std::vector<SH2::Coefficients>(3)), InputError);
+}

@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 #include <glm/geometric.hpp>
 
+#include "probeplace/bake/embree_scene.hpp"
 #include "probeplace/core/placement.hpp"
 #include "probeplace/scene/builtin.hpp"
 #include "probeplace/vdb/placement.hpp"
@@ -136,6 +137,157 @@ TEST(Placement, CullingKeepsOnlyProbesFarFromEveryTriangle) {
     EXPECT_GT(moved_report.moved, 0u);
     EXPECT_GE(moved.size(), kept.size());
     for (const auto& q : moved) ASSERT_GE(distance_to_scene(s, glm::dvec3(q)), min_distance);
+}
+
+namespace {
+/// `s` with every vertex and volume mapped by p -> sign * p + shift (sign per axis); a mirror
+/// (an odd number of negative signs) reverses the triangles' winding so that faces keep facing
+/// the same side.
+Scene transformed(const Scene& s, const glm::dvec3& sign, const glm::dvec3& shift) {
+    Scene out = s;
+    const auto map = [&](const glm::vec3& p) { return glm::vec3(sign * glm::dvec3(p) + shift); };
+    for (auto& v : out.vertices) v = map(v);
+    if (sign.x * sign.y * sign.z < 0)
+        for (auto& t : out.triangles) std::swap(t.y, t.z);
+    for (auto& b : out.probe_volumes) {
+        const glm::vec3 a = map(b.min), c = map(b.max);
+        b = {glm::min(a, c), glm::max(a, c)};
+    }
+    return out;
+}
+
+/// Two mirror-image rooms: room A is [0, 4] x [0, 3] x [0, 3] (inward faces, a table), room B its
+/// mirror image across x = 4.05 (so a 0.1 thick dividing wall), as one scene.
+Scene mirror_rooms() {
+    Scene a;
+    const auto m = a.add_material({"white", glm::vec3(0.7f), glm::vec3(0.0f)});
+    const auto quad = [&](glm::vec3 p, glm::vec3 q, glm::vec3 r, glm::vec3 t) { a.add_quad(p, q, r, t, m); };
+    quad({0, 0, 0}, {0, 0, 3}, {4, 0, 3}, {4, 0, 0});  // floor (up)
+    quad({0, 3, 0}, {4, 3, 0}, {4, 3, 3}, {0, 3, 3});  // ceiling (down)
+    quad({0, 0, 0}, {0, 3, 0}, {0, 3, 3}, {0, 0, 3});  // x = 0 (+x)
+    quad({4, 0, 0}, {4, 0, 3}, {4, 3, 3}, {4, 3, 0});  // x = 4 (-x)
+    quad({0, 0, 0}, {4, 0, 0}, {4, 3, 0}, {0, 3, 0});  // z = 0 (+z)
+    quad({0, 0, 3}, {0, 3, 3}, {4, 3, 3}, {4, 0, 3});  // z = 3 (-z)
+    quad({1.1f, 0.75f, 1.2f}, {1.1f, 0.75f, 2.05f}, {2.3f, 0.75f, 2.05f}, {2.3f, 0.75f, 1.2f});  // table top
+    Scene out = a;
+    const Scene b = transformed(a, {-1, 1, 1}, {8.1, 0, 0});
+    const std::uint32_t base = static_cast<std::uint32_t>(out.vertices.size());
+    out.vertices.insert(out.vertices.end(), b.vertices.begin(), b.vertices.end());
+    for (std::size_t t = 0; t < b.triangles.size(); ++t)
+        out.add_triangle(b.triangles[t].x + base, b.triangles[t].y + base, b.triangles[t].z + base, m);
+    out.probe_volumes = {{{0.05f, 0.05f, 0.05f}, {8.05f, 2.95f, 2.95f}}};
+    return out;
+}
+
+/// Culls `probes` in `scene` with the exact query (first) and with the field alone (second), as
+/// kept flags.
+using KeptFlags = std::pair<std::vector<std::uint8_t>, std::vector<std::uint8_t>>;
+KeptFlags kept_flags(const Scene& scene, const std::vector<glm::vec3>& probes, double voxel, double min_distance) {
+    const DistanceField field = scene_distance_field(scene, voxel, min_distance + 4.0 * voxel * std::sqrt(3.0));
+    const EmbreeDevice device;
+    const EmbreeScene embree(device, scene);
+    const NearestSurfaceQuery query = nearest_surface_query(embree, scene);
+    KeptFlags out;
+    for (const bool exact : {true, false}) {
+        CullReport report;
+        cull_probes(probes, field, min_distance, false, report, nullptr, exact ? &query : nullptr);
+        auto& flags = exact ? out.first : out.second;
+        flags.assign(probes.size(), 0);
+        for (const auto i : report.kept_indices) flags[i] = 1;
+    }
+    return out;
+}
+}  // namespace
+
+TEST(Placement, EmbreeNearestSurfaceIsTheBruteForceDistance) {
+    const Scene s = builtin_scene("two-rooms");
+    const EmbreeDevice device;
+    const EmbreeScene embree(device, s);
+    const Box b = s.bounds();
+    std::mt19937 random(7);
+    std::uniform_real_distribution<double> u(-0.2, 1.2);
+    for (int n = 0; n < 3000; ++n) {
+        const glm::dvec3 q(b.min.x + u(random) * (b.max.x - b.min.x), b.min.y + u(random) * (b.max.y - b.min.y),
+                           b.min.z + u(random) * (b.max.z - b.min.z));
+        const double truth = distance_to_scene(s, q);
+        const NearestSurface near = nearest_surface(embree, s, q, 1e30);
+        ASSERT_NEAR(near.distance, truth, 1e-12 * (1.0 + truth)) << n;
+        ASSERT_NEAR(glm::distance(near.point, q), truth, 1e-9) << n;
+        ASSERT_LE(distance_to_scene(s, near.point), 1e-9) << n;  // the point lies on a triangle
+        // A radius below the distance finds nothing; one just above finds it.
+        EXPECT_TRUE(std::isinf(nearest_surface(embree, s, q, 0.999 * truth).distance)) << n;
+        EXPECT_NEAR(nearest_surface(embree, s, q, 1.001 * truth + 1e-9).distance, truth, 1e-12 * (1.0 + truth)) << n;
+    }
+}
+
+TEST(Placement, ExactCullingKeepsExactlyTheProbesFarEnough) {
+    const Scene s = builtin_scene("cornell-box");
+    const auto dense = place_jittered_grid(boxes_of(s), 0.05, 1.0, 3);
+    for (const double min_distance : {0.02, 0.08, 0.13}) {
+        const auto kept = kept_flags(s, dense, 0.03, min_distance).first;
+        std::size_t far = 0;
+        for (std::size_t i = 0; i < dense.size(); ++i) {
+            const double d = distance_to_scene(s, glm::dvec3(dense[i]));
+            if (std::fabs(d - min_distance) < 1e-9) continue;  // a tie: either answer is right
+            ASSERT_EQ(kept[i], d >= min_distance ? 1 : 0) << i << " at distance " << d << " of " << min_distance;
+            far += d >= min_distance;
+        }
+        EXPECT_GT(far, 0u);
+        EXPECT_LT(far, dense.size());
+    }
+}
+
+TEST(Placement, CullingIsInvariantUnderTranslationAndMirroring) {
+    // The exact decision keeps the same probes of a translated or mirrored Cornell box (the field's
+    // lattice stays anchored at the origin, so the lower bound alone would not).
+    const Scene s = builtin_scene("cornell-box");
+    const auto dense = place_grid(boxes_of(s), 0.07);
+    const std::vector<std::pair<glm::dvec3, glm::dvec3>> maps = {
+        {{1, 1, 1}, {13.37, -2.513, 7.1}}, {{-1, 1, 1}, {0, 0, 0}}, {{1, 1, -1}, {0.011, 0, 0.3}}, {{-1, -1, 1}, {5, 5, 0}}};
+    std::size_t lattice_differences = 0;
+    for (const double min_distance : {0.03, 0.0875, 0.14}) {
+        const auto [base, base_field] = kept_flags(s, dense, 0.02, min_distance);
+        for (const auto& [sign, shift] : maps) {
+            const Scene t = transformed(s, sign, shift);
+            std::vector<glm::vec3> moved;
+            for (const auto& p : dense) moved.emplace_back(sign * glm::dvec3(p) + shift);
+            const auto [exact, field_only] = kept_flags(t, moved, 0.02, min_distance);
+            EXPECT_EQ(exact, base) << min_distance;
+            for (std::size_t i = 0; i < dense.size(); ++i) lattice_differences += field_only[i] != base_field[i];
+        }
+    }
+    // The oracle can see the defect: the lower bound alone keeps different probes somewhere.
+    EXPECT_GT(lattice_differences, 0u);
+}
+
+TEST(Placement, MirrorImageRoomsKeepMirrorImageProbes) {
+    const Scene s = mirror_rooms();
+    const auto volumes = boxes_of(s);
+    const auto dense = place_grid(volumes, 0.3);  // centred in the volume: symmetric about x = 4.05
+    // The mirror image of each probe in the grid (nearest, within float rounding).
+    std::vector<std::size_t> mirror(dense.size());
+    for (std::size_t i = 0; i < dense.size(); ++i) {
+        const glm::dvec3 m(8.1 - double(dense[i].x), dense[i].y, dense[i].z);
+        std::size_t best = 0;
+        for (std::size_t j = 1; j < dense.size(); ++j)
+            if (glm::distance(glm::dvec3(dense[j]), m) < glm::distance(glm::dvec3(dense[best]), m)) best = j;
+        ASSERT_LT(glm::distance(glm::dvec3(dense[best]), m), 1e-5);
+        mirror[i] = best;
+    }
+    std::size_t asymmetric_field = 0;
+    // The grid's outer rows lie 0.15 from the walls and 0.25 from the dividing wall: thresholds
+    // just either side of them, where the field's lower bound (0.035 voxels) cannot decide.
+    for (const double min_distance : {0.1495, 0.1499, 0.1502, 0.2497, 0.2503}) {
+        const auto [kept, field] = kept_flags(s, dense, 0.035, min_distance);
+        std::size_t count = 0;
+        for (std::size_t i = 0; i < dense.size(); ++i) {
+            ASSERT_EQ(kept[i], kept[mirror[i]]) << dense[i].x << "," << dense[i].y << "," << dense[i].z << " at " << min_distance;
+            asymmetric_field += field[i] != field[mirror[i]];
+            count += kept[i];
+        }
+        EXPECT_GT(count, 0u);
+    }
+    EXPECT_GT(asymmetric_field, 0u);  // what the field's lower bound alone did (the rooms)
 }
 
 namespace {

@@ -394,3 +394,67 @@ TEST(Run, GroundTruthReferenceCoversEveryEpTheGateAdds) {
     for (std::size_t i = 0; i < values.size(); ++i) sum += m.point_error(i, values[i]);
     EXPECT_NEAR(m.to_percent(sum), report["error_percent"].get<double>(), 1e-6);
 }
+
+namespace {
+/// Two mirror-image rooms as a scene file: room.obj ([0, 4] x [0, 3] x [0, 3], inward faces, and
+/// a table as a closed slab, so that the bake's back-face validity test sees no open back face) and its mirror image across x = 4.05 (a negative scale), a light in the first room,
+/// all moved by p -> sign * p + shift with `sign` = +-1 on x (the whole scene mirrored).
+std::string mirror_rooms_scene(const std::string& name, double sign, const glm::dvec3& shift) {
+    std::ofstream(root() + "/room.obj") << "v 0 0 0\nv 4 0 0\nv 4 0 3\nv 0 0 3\nv 0 3 0\nv 4 3 0\nv 4 3 3\nv 0 3 3\n"
+                                           "v 1.1 0.7 1.2\nv 2.3 0.7 1.2\nv 2.3 0.7 2.05\nv 1.1 0.7 2.05\n"
+                                           "v 1.1 0.75 1.2\nv 2.3 0.75 1.2\nv 2.3 0.75 2.05\nv 1.1 0.75 2.05\n"
+                                           "f 1 4 3 2\nf 5 6 7 8\nf 1 5 8 4\nf 2 3 7 6\nf 1 2 6 5\nf 4 8 7 3\n"
+                                           "f 13 16 15 14\nf 9 10 11 12\nf 9 13 14 10\nf 12 11 15 16\nf 9 12 16 13\nf 10 14 15 11\n";
+    const auto x = [&](double v) { return sign * v + shift.x; };
+    std::ostringstream j;
+    j.precision(17);
+    j << R"({"meshes": [{"file": "room.obj", "translate": [)" << shift.x << ',' << shift.y << ',' << shift.z
+      << R"(], "scale": [)" << sign << R"(, 1, 1]}, {"file": "room.obj", "translate": [)" << x(8.1) << ',' << shift.y << ','
+      << shift.z << R"(], "scale": [)" << -sign << R"(, 1, 1]}], "lights": [{"type": "point", "position": [)" << x(2.0) << ','
+      << 2.5 + shift.y << ',' << 1.5 + shift.z << R"(], "intensity": [5, 5, 5]}], "probe_volumes": [{"min": [)"
+      << std::min(x(0.05), x(8.05)) << ',' << 0.05 + shift.y << ',' << 0.05 + shift.z << R"(], "max": [)"
+      << std::max(x(0.05), x(8.05)) << ',' << 2.95 + shift.y << ',' << 2.95 + shift.z << "]}]}";
+    const std::string path = root() + "/" + name + ".json";
+    std::ofstream(path) << j.str();
+    return path;
+}
+}  // namespace
+
+TEST(Run, MirroredAndTranslatedScenesKeepMirroredAndTranslatedDenseProbes) {
+    // The outer rows lie 0.15 from the walls: a --surface-distance of 0.1499 is within the
+    // culling field's voxel diagonal (0.13), where only the exact distance decides the same way
+    // on both sides of the dividing wall and for any position of the scene in the field's lattice.
+    const std::string args = " --spacing 0.3 --surface-distance 0.1499 --samples 64 --eps 300 --validation-eps 100 --out ";
+    struct Case {
+        std::string name;
+        double sign;
+        glm::dvec3 shift;
+    };
+    const std::vector<Case> cases = {{"rooms", 1, {0, 0, 0}}, {"rooms_mirrored", -1, {0, 0, 0}}, {"rooms_moved", 1, {13.37, -2.513, 7.1}}};
+    std::vector<std::vector<glm::vec3>> dense;
+    for (const auto& c : cases) {
+        const Result r = run(mirror_rooms_scene(c.name, c.sign, c.shift) + args + root() + "/" + c.name);
+        ASSERT_EQ(r.code, 0) << c.name << ": " << r.err;
+        dense.push_back(read_probe_set_vdb(root() + "/" + c.name + "/dense.vdb").positions);
+    }
+    const auto& base = dense[0];
+    ASSERT_GT(base.size(), 100u);
+    for (std::size_t k = 0; k < cases.size(); ++k) {
+        ASSERT_EQ(dense[k].size(), base.size()) << cases[k].name;
+        // Every probe of this case, mapped back, is a probe of the first run.
+        for (const auto& p : dense[k]) {
+            const glm::dvec3 back((double(p.x) - cases[k].shift.x) * cases[k].sign, double(p.y) - cases[k].shift.y,
+                                  double(p.z) - cases[k].shift.z);
+            double best = 1e300;
+            for (const auto& q : base) best = std::min(best, glm::distance(back, glm::dvec3(q)));
+            ASSERT_LT(best, 1e-4) << cases[k].name << " probe " << p.x << "," << p.y << "," << p.z;
+        }
+    }
+    // And the first run is mirror-symmetric itself: each probe's image across x = 4.05 is a probe.
+    for (const auto& p : base) {
+        const glm::dvec3 image(8.1 - double(p.x), p.y, p.z);
+        double best = 1e300;
+        for (const auto& q : base) best = std::min(best, glm::distance(image, glm::dvec3(q)));
+        ASSERT_LT(best, 1e-4) << p.x << "," << p.y << "," << p.z;
+    }
+}

@@ -278,7 +278,9 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
                        pp::estimate::simplify_bytes(double(dense.size()), double(eps_given), row));
 
     pp::OccupancySettings occupancy;
-    const double voxel = std::min(s.spacing, 4.0 * s.surface_distance) / 4.0;
+    // The culling's field only accepts the probes far from surfaces at once (the exact query
+    // decides the rest), so its voxel need not follow a tiny --surface-distance below spacing/16.
+    const double voxel = std::max(std::min(s.spacing, 4.0 * s.surface_distance) / 4.0, s.spacing / 16.0);
     occupancy.voxel_size = std::max(voxel, 0.25 * s.spacing);
     occupancy.clearance = s.surface_distance;
     if (o.ep_source == "walkable") {
@@ -312,8 +314,10 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
                            (o.surface_distance > 0 ? " and --surface-distance " + number_text(s.surface_distance) : "") + ")",
                        pp::estimate::distance_field_bytes(pp::distance_field_voxels(s.scene, voxel, band, &region)));
     const pp::DistanceField field = pp::scene_distance_field(s.scene, voxel, band, &region);
+    s.tracing = std::make_shared<Tracing>(s.scene);
     pp::CullReport culled;
-    dense = pp::cull_probes(dense, field, s.surface_distance, o.offset_probes, culled, &s.volumes);
+    const pp::NearestSurfaceQuery exact = pp::nearest_surface_query(s.tracing->embree, s.tracing->scene);
+    dense = pp::cull_probes(dense, field, s.surface_distance, o.offset_probes, culled, &s.volumes, &exact);
     if (dense.size() < 5)
         throw pp::InputError(scene_source + ": /probe_volumes: only " + std::to_string(dense.size()) +
                              " probes are left after culling at --surface-distance " + number_text(s.surface_distance) +
@@ -323,7 +327,6 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
                    {"surface_distance", s.surface_distance}};
 
     s.occupancy = pp::evaluation_occupancy(s.scene, field, ep_volumes, occupancy);
-    s.tracing = std::make_shared<Tracing>(s.scene);
     // Validation EPs: uniform over the occupancy (an unbiased estimate of the error anywhere in
     // it); the training EPs follow the bake, when the dense set's stars are known (evaluation_points).
     s.validation = scatter_outside_geometry(s, o.validation_eps, o.seed + 0x9E3779B97F4A7C15ull, o.threads, false);

@@ -5,6 +5,7 @@
 /// not be safe).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <limits>
@@ -14,6 +15,8 @@
 #include <embree3/rtcore.h>
 
 #include "probeplace/core/error.hpp"
+#include "probeplace/core/geometry.hpp"
+#include "probeplace/core/placement.hpp"
 #include "probeplace/scene/scene.hpp"
 
 namespace probeplace {
@@ -123,5 +126,64 @@ private:
     const EmbreeDevice* device_;
     RTCScene scene_ = nullptr;
 };
+
+namespace embree_detail {
+struct NearestSearch {
+    const Scene* scene;
+    double q[3];
+    double best_squared;
+    glm::dvec3 best;
+};
+/// Embree calls this for each triangle whose bounds meet the query sphere; it keeps the nearest
+/// point (computed in double from the scene's vertices) and shrinks the sphere to it.
+inline bool nearest_on_triangle(RTCPointQueryFunctionArguments* args) {
+    auto* search = static_cast<NearestSearch*>(args->userPtr);
+    const Scene& scene = *search->scene;
+    const auto& t = scene.triangles[args->primID];
+    double v[3][3], w[3];
+    for (int k = 0; k < 3; ++k)
+        for (int a = 0; a < 3; ++a) v[k][a] = scene.vertices[t[k]][a];
+    const double d2 = detail::closest_on_triangle(v[0], v[1], v[2], search->q, w);
+    if (!(d2 < search->best_squared)) return false;
+    search->best_squared = d2;
+    for (int a = 0; a < 3; ++a) search->best[a] = w[0] * v[0][a] + w[1] * v[1][a] + w[2] * v[2][a];
+    // Embree prunes with the float query point: keep a relative margin so that no triangle
+    // nearer in double is pruned.
+    const float radius = static_cast<float>(std::sqrt(d2) * (1.0 + 1e-5) + 1e-6 * (std::fabs(search->q[0]) + std::fabs(search->q[1]) +
+                                                                                 std::fabs(search->q[2])));
+    if (radius >= args->query->radius) return false;
+    args->query->radius = radius;
+    return true;
+}
+}  // namespace embree_detail
+
+/// The exact nearest point of `scene`'s triangles to `p` within `radius` (Embree's BVH with
+/// rtcPointQuery; the distance is computed in double). `embree` must be built from `scene`.
+/// Thread-safe: Embree's point queries on a committed scene may run concurrently.
+inline NearestSurface nearest_surface(const EmbreeScene& embree, const Scene& scene, const glm::dvec3& p, double radius) {
+    NearestSurface out;
+    if (scene.triangles.empty()) return out;
+    embree_detail::NearestSearch search{&scene, {p.x, p.y, p.z}, std::numeric_limits<double>::infinity(), glm::dvec3(0.0)};
+    const double margin = radius * (1.0 + 1e-5) + 1e-6 * (std::fabs(p.x) + std::fabs(p.y) + std::fabs(p.z));
+    RTCPointQuery query;
+    query.x = static_cast<float>(p.x);
+    query.y = static_cast<float>(p.y);
+    query.z = static_cast<float>(p.z);
+    query.time = 0.0f;
+    query.radius = std::isfinite(margin) && margin < 3e38 ? static_cast<float>(margin) : std::numeric_limits<float>::infinity();
+    RTCPointQueryContext context;
+    rtcInitPointQueryContext(&context);
+    rtcPointQuery(embree.get(), &query, &context, &embree_detail::nearest_on_triangle, &search);
+    if (search.best_squared <= radius * radius) {
+        out.distance = std::sqrt(search.best_squared);
+        out.point = search.best;
+    }
+    return out;
+}
+
+/// nearest_surface as a NearestSurfaceQuery (for cull_probes); `embree` and `scene` must outlive it.
+inline NearestSurfaceQuery nearest_surface_query(const EmbreeScene& embree, const Scene& scene) {
+    return [&embree, &scene](const glm::dvec3& p, double radius) { return nearest_surface(embree, scene, p, radius); };
+}
 
 }  // namespace probeplace

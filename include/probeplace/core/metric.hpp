@@ -288,6 +288,58 @@ void prefetch_point(const M& m, std::size_t point) {
 }
 }  // namespace detail
 
+/// The figures a reader needs to judge a light field against a reference at the same EPs (the
+/// report's ground-truth block and the quality benchmark).
+struct ErrorFigures {
+    std::size_t points = 0;
+    double metric_percent = 0.0;  ///< the contract metric E (point 4 above)
+    double median_percent = 0.0;  ///< the 50th percentile of the per-EP errors (each EP's mean e, in percent)
+    double p90_percent = 0.0;     ///< their 90th percentile (nearest rank)
+    /// sum over EPs and samples of |Y - Y_ref| / sum of Y_ref, in percent: the luminance error
+    /// weighted by the light, so a dark EP next to bright probes counts by its light, not by
+    /// its ratio (the metric's relative error is dominated by such EPs).
+    double energy_percent = 0.0;
+};
+
+/// ErrorFigures of `values` against `reference` (the same EPs, in order) with `settings`.
+template <class E>
+ErrorFigures error_figures(const MetricSettings& settings, const std::vector<typename E::Coefficients>& values,
+                           const std::vector<typename E::Coefficients>& reference) {
+    if (values.size() != reference.size())
+        throw InputError("error_figures: " + std::to_string(values.size()) + " values against " +
+                         std::to_string(reference.size()) + " reference EPs");
+    ErrorFigures out;
+    out.points = values.size();
+    if (values.empty()) return out;
+    Metric<E> m(settings);
+    m.set_reference(reference.data(), reference.size());
+    std::vector<double> per_point(values.size());
+    double sum = 0.0, dy = 0.0, y_ref = 0.0;
+    float y[MetricSettings::kMaxDirections], co[MetricSettings::kMaxDirections], cg[MetricSettings::kMaxDirections];
+    float ry[MetricSettings::kMaxDirections], rco[MetricSettings::kMaxDirections], rcg[MetricSettings::kMaxDirections];
+    for (std::size_t i = 0; i < values.size(); ++i) {
+        const double e = m.point_error(i, values[i]);
+        sum += e;
+        per_point[i] = 100.0 * e / double(m.samples_per_point());
+        m.sample(values[i], y, co, cg);
+        m.sample(reference[i], ry, rco, rcg);
+        for (std::size_t d = 0; d < m.samples_per_point(); ++d) {
+            dy += std::fabs(double(y[d]) - double(ry[d]));
+            y_ref += ry[d];
+        }
+    }
+    out.metric_percent = m.to_percent(sum);
+    const auto rank = [&](double q) {
+        const std::size_t k = std::min(per_point.size() - 1, static_cast<std::size_t>(std::ceil(q * double(per_point.size()))) - 1);
+        std::nth_element(per_point.begin(), per_point.begin() + static_cast<std::ptrdiff_t>(k), per_point.end());
+        return per_point[k];
+    };
+    out.median_percent = rank(0.5);
+    out.p90_percent = rank(0.9);
+    out.energy_percent = y_ref > 0.0 ? 100.0 * dy / y_ref : 0.0;
+    return out;
+}
+
 /// True when M satisfies the Metric concept (above) for encoding E.
 template <class M, class E>
 inline constexpr bool is_metric_v = detail::IsMetric<M, E>::value;

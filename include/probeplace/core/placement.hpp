@@ -7,6 +7,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -23,6 +25,18 @@ struct PlacementBox {
     glm::vec3 min{0.0f};
     glm::vec3 max{0.0f};
 };
+
+/// The nearest point of a scene's triangles to a query point, and its distance (exact, in double
+/// from the triangles' vertices). No triangle within the query's radius: distance is infinite.
+struct NearestSurface {
+    double distance = std::numeric_limits<double>::infinity();
+    glm::dvec3 point{0.0};
+};
+
+/// An exact nearest-surface query: (point, radius) to the nearest triangle point within radius.
+/// bake/embree_scene.hpp makes one from Embree's closest-point query (nearest_surface_query);
+/// the culling in vdb/ uses it where its distance field cannot decide.
+using NearestSurfaceQuery = std::function<NearestSurface(const glm::dvec3& point, double radius)>;
 
 namespace detail {
 

@@ -133,13 +133,20 @@ PROBEPLACE_VDB_INLINE DistanceField scene_distance_field(const Scene& scene, dou
 PROBEPLACE_VDB_INLINE double distance_field_voxels(const Scene& scene, double voxel_size, double band,
                                                    const std::vector<PlacementBox>* region = nullptr);
 
-/// Keeps the probes at least `min_distance` from every triangle, judged by the field's guaranteed
-/// lower bound (so every kept probe truly is that far). With `move`, a probe that is too close is
-/// first pushed along the field's gradient (up to 8 steps); it is kept if it then passes and is
-/// still inside `volumes` (when given).
+/// Keeps the probes at least `min_distance` from every triangle. The field's guaranteed lower
+/// bound accepts most probes at once; where it cannot decide (within about a voxel diagonal of
+/// the threshold) `exact` (the scene's exact nearest-surface query, bake/embree_scene.hpp) does,
+/// so the decision is the exact distance's and does not depend on where a probe sits in the
+/// field's voxel lattice: a translated or mirrored scene keeps the translated or mirrored probes.
+/// Without `exact` the lower bound decides alone (every kept probe is far enough, but a probe
+/// within a voxel diagonal of the threshold may be dropped depending on the lattice).
+/// With `move`, a probe that is too close is first pushed away from its nearest surface point
+/// (by the exact query, else along the field's gradient; up to 8 steps) to just past the
+/// distance; it is kept if it then passes and is still inside `volumes` (when given).
 PROBEPLACE_VDB_INLINE std::vector<glm::vec3> cull_probes(const std::vector<glm::vec3>& probes, const DistanceField& field,
                                                          double min_distance, bool move, CullReport& report,
-                                                         const std::vector<PlacementBox>* volumes = nullptr);
+                                                         const std::vector<PlacementBox>* volumes = nullptr,
+                                                         const NearestSurfaceQuery* exact = nullptr);
 
 /// The volumes that overlap `bounds`, clipped to them (probes far outside the geometry light
 /// nothing, and an unclipped huge volume would ask for a huge grid); the others, and every
@@ -360,9 +367,11 @@ PROBEPLACE_VDB_INLINE DistanceField scene_distance_field(const Scene& scene, dou
 
 PROBEPLACE_VDB_INLINE std::vector<glm::vec3> cull_probes(const std::vector<glm::vec3>& probes, const DistanceField& field,
                                                          double min_distance, bool move, CullReport& report,
-                                                         const std::vector<PlacementBox>* volumes) {
+                                                         const std::vector<PlacementBox>* volumes,
+                                                         const NearestSurfaceQuery* exact) {
     if (!(min_distance >= 0.0)) throw InputError("culling: minimum distance must not be negative");
-    if (min_distance + 2.0 * field.voxel_size() * std::sqrt(3.0) > field.band())
+    const double diagonal = field.voxel_size() * std::sqrt(3.0);
+    if (min_distance + 2.0 * diagonal > field.band())
         throw InputError("culling: the distance field's band (" + std::to_string(field.band()) +
                          ") must exceed the minimum distance plus two voxel diagonals");
     const auto inside = [&](const glm::dvec3& p) {
@@ -372,19 +381,35 @@ PROBEPLACE_VDB_INLINE std::vector<glm::vec3> cull_probes(const std::vector<glm::
                 return true;
         return false;
     };
+    // The field stores floats: its bound is trusted only with a margin above float rounding.
+    const double slack = 1e-5 * field.band() + 1e-4 * field.voxel_size();
+    // Far enough, and (with `exact`) the nearest surface point when it is not.
+    const auto far_enough = [&](const glm::dvec3& p, NearestSurface* nearest) {
+        if (field.lower_bound(p) >= min_distance + slack) return true;
+        if (!exact) return false;
+        *nearest = (*exact)(p, field.band());
+        return nearest->distance >= min_distance;
+    };
+    // Just past the distance after a push (exact), or past the lower bound's slack (field only).
+    const double target = exact ? min_distance * (1.0 + 1.0 / 1024.0) + slack : min_distance + 2.0 * diagonal;
     report.input += probes.size();
     std::vector<glm::vec3> out;
     for (std::size_t i = 0; i < probes.size(); ++i) {
         glm::dvec3 p(probes[i]);
-        bool ok = field.lower_bound(p) >= min_distance;
+        NearestSurface nearest;
+        bool ok = far_enough(p, &nearest);
         bool moved = false;
         for (int step = 0; move && !ok && step < 8; ++step) {
-            const glm::dvec3 g = field.gradient(p);
-            const double length = glm::length(g);
-            if (!(length > 1e-6)) break;
-            p += g / length * (min_distance + 2.0 * field.voxel_size() * std::sqrt(3.0) - field.distance(p));
+            if (exact && nearest.distance > 1e-9 * (1.0 + glm::length(p))) {
+                p = nearest.point + (p - nearest.point) * (target / nearest.distance);
+            } else {
+                const glm::dvec3 g = field.gradient(p);
+                const double length = glm::length(g);
+                if (!(length > 1e-6)) break;
+                p += g / length * (target - (exact ? 0.0 : field.distance(p)));
+            }
             moved = true;
-            ok = field.lower_bound(p) >= min_distance && inside(p);
+            ok = far_enough(p, &nearest) && inside(p);
         }
         if (!ok) {
             ++report.dropped_near_surface;
