@@ -1,16 +1,21 @@
 // probeplace_quality: the pipeline's quality, measured (the figures in the README and the issue
-// note). For each scene (built-in Cornell box and two-rooms; Sponza from ../shared/scenes with
-// its README's lighting, skipped when absent):
+// note). For each scene (built-in Cornell box, two-rooms and courtyard; Sponza from
+// ../shared/scenes with its README's lighting, skipped when absent), with the surface layer off
+// and on (--layer off|on|both, default both):
 //   1. the tolerance point: probes kept at 3% with the luminance and the chrominance criterion;
-//   2. against baselines at 10%, 25% and 50% of the dense count: our set (luminance criterion),
-//      the dense probes nearest to a uniform coarser grid, and a random subset, each measured on
-//      the training EPs, the validation EPs and against the ground truth at the validation EPs
-//      (all with the luminance metric);
-//   3. Fig. 1 of the paper (Cornell box): at the luminance 3% count, the fraction of kept probes
+//   2. at that 3% count (luminance), our set against the dense probes nearest to a uniform grid
+//      of the same count and against random subsets (the mean of 5) of the same count, against
+//      the path-traced ground truth at the validation EPs: the metric, its median and 90th
+//      percentile, and the energy-weighted error (core/metric.hpp error_figures);
+//   3. against the same baselines at 10%, 25% and 50% of the dense count, each measured on the
+//      training EPs, the validation EPs and against the ground truth (luminance metric);
+//   4. Fig. 1 of the paper (Cornell box): at the luminance 3% count, the fraction of kept probes
 //      within 0.25 of the red or green wall, chrominance against luminance;
-//   4. light leak (two-rooms): the ground-truth error at validation EPs in the unlit room within
-//      1.5 of the doorway, for the dense set and ours.
-// Usage: probeplace_quality [--quick] [scene...]   (--quick: draft bake, fewer EPs)
+//   5. light leak (two-rooms): at the validation EPs of the unlit room within 1.5 of the dividing
+//      wall (doorway included), the mean interpolated irradiance over the true one, for the dense
+//      set and ours; and the doorway EPs' ground-truth error.
+// Bake and simplification times, and what the layer adds to the dense count, are reported too.
+// Usage: probeplace_quality [--quick] [--layer off|on|both] [scene...]   (--quick: draft bake, fewer EPs)
 #include "../examples/probeplace/setup.hpp"
 #include "../tests/shared_scenes.hpp"
 
@@ -95,8 +100,27 @@ std::vector<std::uint32_t> grid_subset(const Setup& s, std::size_t count) {
     return best;
 }
 
-void scene_report(const std::string& name, const pp::Scene* given, bool quick, json& all_results) {
+/// The mean luminance of the sphere-mean irradiance at the points of `subset`.
+double mean_luminance(const std::vector<E::Coefficients>& values, const std::vector<std::size_t>& subset) {
+    pp::MetricSettings mean;
+    mean.directions = 0;
+    pp::Metric<E> m(mean);
+    double sum = 0.0;
+    for (const auto i : subset) {
+        float y, co, cg;
+        m.sample(values[i], &y, &co, &cg);
+        sum += y;
+    }
+    return subset.empty() ? 0.0 : sum / double(subset.size());
+}
+
+json figures_json(const pp::ErrorFigures& f) {
+    return {{"metric", f.metric_percent}, {"median", f.median_percent}, {"p90", f.p90_percent}, {"energy", f.energy_percent}};
+}
+
+void scene_report(const std::string& name, const pp::Scene* given, bool quick, const std::string& layer, json& all_results) {
     RunOptions o;
+    o.surface_layer = layer;
     if (!given) o.builtin = name;
     o.quality = quick ? "draft" : "default";
     o.eps = quick ? "1500" : "auto";  // auto: the run's default, from the dense set's stars
@@ -138,13 +162,51 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, j
                                    {"luminance_fraction", double(lum_count) / n},
                                    {"chrominance_fraction", double(chroma_count) / n}};
     result["dense_ground_truth_error"] = error_of(lum, dense_validation, truth);
-    std::printf("\n## %s: %zu dense probes, %zu EPs, %zu validation EPs\n", name.c_str(), n,
-                s.dense.evaluation_points.size(), s.validation.size());
+    result["surface_layer"] = s.placement["surface_layer"];
+    result["simplify_seconds"] = stages.timings["simplify (luminance, chrominance)"];
+    std::printf("\n## %s, surface layer %s: %zu dense probes (%zu from the layer), %zu EPs, %zu validation EPs; bake %.1f s, "
+                "simplify (both criteria, to 10%%) %.2f s\n",
+                name.c_str(), layer.c_str(), n, s.placement["surface_layer"]["added"].get<std::size_t>(),
+                s.dense.evaluation_points.size(), s.validation.size(), s.bake["seconds"].get<double>(),
+                result["simplify_seconds"].get<double>());
     std::printf("kept at 3%%: luminance %zu (%.1f%%), chrominance %zu (%.1f%%); dense set vs ground truth %.2f%%\n",
                 lum_count, 100.0 * lum_count / n, chroma_count, 100.0 * chroma_count / n,
                 result["dense_ground_truth_error"].get<double>());
-    std::printf("| fraction | set | probes | training EPs | validation EPs | ground truth |\n|---|---|---|---|---|---|\n");
     std::mt19937 random(7);
+    {  // At the 3% count: ours against a uniform grid and random subsets, against the ground truth.
+        const std::size_t k = lum_count;
+        const auto ours = pp::apply_prefix(lum_record, n - k, n);
+        const auto figures = [&](const std::vector<std::uint32_t>& ids) {
+            return pp::error_figures<E>(lum, pp::interpolate_subset<E, C>(s.dense.positions, ids, probes, s.validation, 0.0, 0), truth);
+        };
+        const pp::ErrorFigures f_ours = figures(ours), f_grid = figures(grid_subset(s, k)),
+                               f_dense = pp::error_figures<E>(lum, dense_validation, truth);
+        pp::ErrorFigures f_random;
+        const int draws = 5;
+        for (int d = 0; d < draws; ++d) {
+            std::vector<std::uint32_t> pick = all;
+            std::shuffle(pick.begin(), pick.end(), random);
+            pick.resize(k);
+            std::sort(pick.begin(), pick.end());
+            const pp::ErrorFigures f = figures(pick);
+            f_random.metric_percent += f.metric_percent / draws;
+            f_random.median_percent += f.median_percent / draws;
+            f_random.p90_percent += f.p90_percent / draws;
+            f_random.energy_percent += f.energy_percent / draws;
+        }
+        std::printf("At the 3%% count (%zu probes), against the ground truth at the validation EPs:\n", k);
+        std::printf("| set | metric | median | 90th pct | energy |\n|---|---|---|---|---|\n");
+        const std::pair<const char*, const pp::ErrorFigures*> rows[4] = {
+            {"ours", &f_ours}, {"uniform grid", &f_grid}, {"random (mean of 5)", &f_random}, {"dense", &f_dense}};
+        for (const auto& [label, f] : rows)
+            std::printf("| %s | %.2f%% | %.2f%% | %.2f%% | %.2f%% |\n", label, f->metric_percent, f->median_percent, f->p90_percent,
+                        f->energy_percent);
+        std::printf("energy: uniform grid / ours %.2fx, random / ours %.2fx\n", f_grid.energy_percent / f_ours.energy_percent,
+                    f_random.energy_percent / f_ours.energy_percent);
+        result["at_tolerance_count"] = {{"probes", k}, {"ours", figures_json(f_ours)}, {"uniform_grid", figures_json(f_grid)},
+                                        {"random_mean_of_5", figures_json(f_random)}, {"dense", figures_json(f_dense)}};
+    }
+    std::printf("| fraction | set | probes | training EPs | validation EPs | ground truth |\n|---|---|---|---|---|---|\n");
     json baselines = json::array();
     for (const double fraction : {0.5, 0.25, 0.1}) {
         const std::size_t k = std::max<std::size_t>(5, static_cast<std::size_t>(std::lround(fraction * n)));
@@ -183,33 +245,46 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, j
         std::printf("Fig. 1: at %zu probes, kept within 0.25 of the red/green walls: chrominance %.1f%%, luminance %.1f%% (dense %.1f%%)\n",
                     k, 100 * c, 100 * l, 100.0 * dense_near / n);
     }
-    if (name == "two-rooms") {  // light leak: unlit room near the doorway
-        std::vector<std::size_t> near_door;
-        for (std::size_t i = 0; i < s.validation.size(); ++i)
-            if (s.validation[i].x > 0.05f && s.validation[i].x < 1.55f && std::fabs(s.validation[i].z) < 1.5f) near_door.push_back(i);
+    if (name == "two-rooms") {  // light leak: the unlit room (x > 0) within 1.5 of the dividing wall
+        std::vector<std::size_t> near_wall, doorway;
+        for (std::size_t i = 0; i < s.validation.size(); ++i) {
+            const glm::vec3& p = s.validation[i];
+            if (p.x > 0.05f && p.x < 1.55f) near_wall.push_back(i);
+            if (std::fabs(p.x) < 0.55f && std::fabs(p.z) < 0.5f && p.y < 2.1f) doorway.push_back(i);
+        }
         const auto kept = pp::apply_prefix(lum_record, n - lum_count, n);
         const auto ours = pp::interpolate_subset<E, C>(s.dense.positions, kept, probes, s.validation, 0.0, 0);
-        const double dense_leak = error_of(lum, dense_validation, truth, &near_door);
-        const double ours_leak = error_of(lum, ours, truth, &near_door);
-        result["light_leak"] = {{"points", near_door.size()}, {"dense_ground_truth_error", dense_leak},
-                                {"ours_ground_truth_error", ours_leak}, {"ours_probes", kept.size()}};
-        std::printf("Light leak: %zu validation EPs in the unlit room within 1.5 of the doorway: ground-truth error dense %.2f%%, ours (%zu probes, luminance 3%%) %.2f%%\n",
-                    near_door.size(), dense_leak, kept.size(), ours_leak);
+        const double true_mean = mean_luminance(truth, near_wall);
+        const double dense_ratio = mean_luminance(dense_validation, near_wall) / true_mean;
+        const double ours_ratio = mean_luminance(ours, near_wall) / true_mean;
+        const double dense_door = error_of(lum, dense_validation, truth, &doorway);
+        const double ours_door = error_of(lum, ours, truth, &doorway);
+        result["light_leak"] = {{"points_near_wall", near_wall.size()}, {"true_mean_irradiance", true_mean},
+                                {"dense_ratio", dense_ratio}, {"ours_ratio", ours_ratio},
+                                {"doorway_points", doorway.size()}, {"dense_doorway_ground_truth_error", dense_door},
+                                {"ours_doorway_ground_truth_error", ours_door}, {"ours_probes", kept.size()}};
+        std::printf("Light leak: %zu validation EPs in the unlit room within 1.5 of the wall: interpolated / true mean irradiance "
+                    "dense %.2f, ours (%zu probes, luminance 3%%) %.2f; %zu doorway EPs' ground-truth error dense %.2f%%, ours %.2f%%\n",
+                    near_wall.size(), dense_ratio, kept.size(), ours_ratio, doorway.size(), dense_door, ours_door);
     }
     result["timings_s"] = stages.timings;
-    all_results[name] = result;
+    all_results[name + "/surface-layer-" + layer] = result;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
     bool quick = false;
-    std::vector<std::string> scenes;
+    std::vector<std::string> scenes, layers = {"off", "on"};
     for (int i = 1; i < argc; ++i) {
         if (std::strcmp(argv[i], "--quick") == 0) quick = true;
-        else scenes.push_back(argv[i]);
+        else if (std::strcmp(argv[i], "--layer") == 0 && i + 1 < argc) {
+            const std::string v = argv[++i];
+            layers = v == "both" ? std::vector<std::string>{"off", "on"} : std::vector<std::string>{v};
+        } else
+            scenes.push_back(argv[i]);
     }
-    if (scenes.empty()) scenes = {"cornell-box", "two-rooms", "sponza"};
+    if (scenes.empty()) scenes = {"cornell-box", "two-rooms", "courtyard", "sponza"};
     json results;
     try {
         for (const auto& name : scenes) {
@@ -228,9 +303,9 @@ int main(int argc, char** argv) {
                 pp::Box b = sponza.bounds();
                 sponza.probe_volumes = {{b.min + glm::vec3(4.0f), b.max - glm::vec3(4.0f)}};
                 sponza.bake.bounces = 3;
-                scene_report(name, &sponza, quick, results);
+                for (const auto& layer : layers) scene_report(name, &sponza, quick, layer, results);
             } else {
-                scene_report(name, nullptr, quick, results);
+                for (const auto& layer : layers) scene_report(name, nullptr, quick, layer, results);
             }
         }
     } catch (const pp::Error& e) {

@@ -3,6 +3,7 @@
 // exact point-triangle distances, scatter uniformity (chi-square), and the walkable band checked
 // with vertical rays cast by brute force over the triangles.
 #include <cmath>
+#include <algorithm>
 #include <cstdio>
 #include <map>
 #include <random>
@@ -12,6 +13,7 @@
 #include <glm/geometric.hpp>
 
 #include "probeplace/bake/embree_scene.hpp"
+#include "probeplace/core/delaunay_connectivity.hpp"
 #include "probeplace/core/placement.hpp"
 #include "probeplace/scene/builtin.hpp"
 #include "probeplace/vdb/placement.hpp"
@@ -288,6 +290,103 @@ TEST(Placement, MirrorImageRoomsKeepMirrorImageProbes) {
         EXPECT_GT(count, 0u);
     }
     EXPECT_GT(asymmetric_field, 0u);  // what the field's lower bound alone did (the rooms)
+}
+
+namespace {
+/// The two-rooms scene's grid at its default spacing, culled exactly, and its surface layer.
+struct Layered {
+    Scene scene = builtin_scene("two-rooms");
+    double spacing = 0.46, distance = 0.115;
+    std::vector<glm::vec3> grid, layer;
+    SurfaceLayerReport report;
+    explicit Layered(const Scene* given = nullptr) {
+        if (given) scene = *given;
+        const auto volumes = boxes_of(scene);
+        const DistanceField field = scene_distance_field(scene, spacing / 8, distance + 4.0 * spacing / 8 * std::sqrt(3.0));
+        const EmbreeDevice device;
+        const EmbreeScene embree(device, scene);
+        const NearestSurfaceQuery exact = nearest_surface_query(embree, scene);
+        CullReport culled;
+        grid = cull_probes(place_grid(volumes, spacing), field, distance, false, culled, nullptr, &exact);
+        layer = surface_layer(scene, volumes, spacing, distance * (1.0 + 1.0 / 64.0), Clearance(field, distance, &exact), grid, &report);
+    }
+};
+}  // namespace
+
+TEST(SurfaceLayer, ProbesInFrontOfBothFacesOfTheThinWallAndNowhereTooClose) {
+    const Layered l;
+    ASSERT_FALSE(l.layer.empty());
+    EXPECT_EQ(l.report.candidates - l.report.near_dense, l.layer.size());
+    const auto volumes = boxes_of(l.scene);
+    std::size_t left = 0, right = 0;
+    for (const auto& q : l.layer) {
+        const double d = distance_to_scene(l.scene, glm::dvec3(q));  // brute force
+        ASSERT_GE(d, l.distance) << q.x << "," << q.y << "," << q.z;
+        ASSERT_LE(d, l.distance * (1.0 + 1.0 / 64.0) + 1e-5) << q.x << "," << q.y << "," << q.z;  // at the layer's offset
+        double nearest = 1e300;
+        for (const auto& g : l.grid) nearest = std::min(nearest, glm::distance(glm::dvec3(g), glm::dvec3(q)));
+        ASSERT_GE(nearest, 0.25 * l.spacing);
+        // Inside the span of the grid's outer rows (the hull of the grid is not moved).
+        double lo = 1e300, hi = -1e300;
+        for (const auto& g : l.grid) lo = std::min(lo, double(g.y)), hi = std::max(hi, double(g.y));
+        ASSERT_GE(q.y, lo - 1e-5);
+        ASSERT_LE(q.y, hi + 1e-5);
+        // The dividing wall is the box |x| <= 0.05: the layer faces it from both rooms.
+        if (std::fabs(std::fabs(q.x) - (0.05 + l.distance * (1.0 + 1.0 / 64.0))) < 1e-4) (q.x < 0 ? left : right) += 1;
+    }
+    EXPECT_GT(left, 20u);
+    EXPECT_EQ(left, right);  // the wall and the grid are symmetric about x = 0
+    // At most one per lattice cell and facing: no two layer probes closer than the spacing
+    // on the same face (the cells are a spacing wide, the choice nearest each centre).
+    // Deterministic and independent of the triangles' order.
+    Scene shuffled = l.scene;
+    std::mt19937 random(5);
+    std::vector<std::size_t> order(shuffled.triangles.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::shuffle(order.begin(), order.end(), random);
+    for (std::size_t i = 0; i < order.size(); ++i) {
+        shuffled.triangles[i] = l.scene.triangles[order[i]];
+        shuffled.triangle_material[i] = l.scene.triangle_material[order[i]];
+    }
+    EXPECT_EQ(Layered(&shuffled).layer, l.layer);
+}
+
+TEST(SurfaceLayer, TetrahedraCrossTheThinWallOnlyBetweenTheLayers) {
+    // Points of the unlit room past the layer (and away from the doorway) must lie in
+    // tetrahedra whose four probes are all in the unlit room: no light of the lit room is blended
+    // into them. Without the layer, the grid's tetrahedra across the wall reach 0.23 into it.
+    const Layered l;
+    const auto mixed_fraction = [&](const std::vector<glm::vec3>& probes, double from) {
+        DelaunayConnectivity d;
+        d.build(probes.data(), probes.size());
+        const auto tets = d.tetrahedra();
+        std::mt19937 random(9);
+        std::uniform_real_distribution<double> ux(from, 1.0), uy(0.4, 2.6), uz(1.0, 2.3);
+        std::size_t mixed = 0, located = 0;
+        const auto det = [](const glm::dvec3& a, const glm::dvec3& b, const glm::dvec3& c) { return glm::dot(a, glm::cross(b, c)); };
+        for (int n = 0; n < 400; ++n) {
+            const glm::dvec3 q(ux(random), uy(random), (n % 2 ? 1.0 : -1.0) * uz(random));
+            for (const auto& t : tets) {  // brute force over the tetrahedra
+                const glm::dvec3 a(probes[t[0]]), b(probes[t[1]]), c(probes[t[2]]), e(probes[t[3]]);
+                const double whole = det(b - a, c - a, e - a);
+                const double w1 = det(q - a, c - a, e - a) / whole, w2 = det(b - a, q - a, e - a) / whole,
+                             w3 = det(b - a, c - a, q - a) / whole;
+                if (std::min({1.0 - w1 - w2 - w3, w1, w2, w3}) < -1e-12) continue;
+                ++located;
+                bool lit = false;
+                for (int k = 0; k < 4; ++k) lit |= probes[t[k]].x < 0.0f;
+                mixed += lit;
+                break;
+            }
+        }
+        EXPECT_GT(located, 300u);
+        return double(mixed) / double(std::max<std::size_t>(1, located));
+    };
+    std::vector<glm::vec3> with_layer = l.grid;
+    with_layer.insert(with_layer.end(), l.layer.begin(), l.layer.end());
+    const double slab = 0.05 + l.distance * (1.0 + 1.0 / 64.0) + 1e-3;
+    EXPECT_EQ(mixed_fraction(with_layer, slab), 0.0);
+    EXPECT_GT(mixed_fraction(l.grid, slab), 0.2);
 }
 
 namespace {

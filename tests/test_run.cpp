@@ -93,6 +93,20 @@ TEST(Run, WritesEveryOutputAndTheyAgree) {
     EXPECT_LE(report["error_percent"].get<double>(), 3.0 + 1e-9);
     for (const char* key : {"validation_error_percent", "ground_truth_error_percent", "dense_ground_truth_error_percent"})
         EXPECT_TRUE(report[key].is_number()) << key;
+    // The ground-truth block: the metric as the headline figure's, percentiles in order, and every
+    // figure explained in summary.txt (error_figures itself is tested against closed forms).
+    const json& truth = report["ground_truth"];
+    EXPECT_EQ(truth["points"].get<std::size_t>(), report["validation_points"].get<std::size_t>());
+    for (const char* set : {"kept", "dense"}) {
+        const json& f = truth[set];
+        EXPECT_LE(f["median_percent"].get<double>(), f["p90_percent"].get<double>()) << set;
+        EXPECT_GT(f["energy_percent"].get<double>(), 0.0) << set;
+    }
+    EXPECT_EQ(truth["kept"]["metric_percent"].get<double>(), report["ground_truth_error_percent"].get<double>());
+    EXPECT_EQ(truth["dense"]["metric_percent"].get<double>(), report["dense_ground_truth_error_percent"].get<double>());
+    const std::string summary_text = read_file(d + "/summary.txt");
+    for (const char* line : {"vs ground truth", "metric", "median EP", "90th pct EP", "energy", "sum |dY| / sum Y_ref"})
+        EXPECT_NE(summary_text.find(line), std::string::npos) << line;
     // Every kept probe is its dense source probe, coefficients and all.
     ASSERT_EQ(kept.source_indices.size(), kept.positions.size());
     for (std::size_t i = 0; i < kept.positions.size(); ++i) {
@@ -188,6 +202,7 @@ TEST(Run, BadInputFailsClearlyAndWritesNothing) {
         {root() + "/badmesh.json", "broken.obj:2"},
         {root() + "/outside.json", "outside.json: /probe_volumes: no volume overlaps"},
         {"--builtin nowhere", "unknown built-in scene"},
+        {"--builtin two-rooms --surface-layer maybe", "--surface-layer: unknown value \"maybe\""},
     };
     for (std::size_t i = 0; i < cases.size(); ++i) {
         const std::string out = root() + "/bad" + std::to_string(i);
@@ -457,4 +472,35 @@ TEST(Run, MirroredAndTranslatedScenesKeepMirroredAndTranslatedDenseProbes) {
         for (const auto& q : base) best = std::min(best, glm::distance(image, glm::dvec3(q)));
         ASSERT_LT(best, 1e-4) << p.x << "," << p.y << "," << p.z;
     }
+}
+
+TEST(Run, TheSurfaceLayerIsOnByDefaultAndAddsProbesOnBothSidesOfTheThinWall) {
+    const std::string args = "--builtin two-rooms --samples 64 --eps 600 --validation-eps 200 --seed 2 --out ";
+    const Result on = run(args + root() + "/layer_on");
+    ASSERT_EQ(on.code, 0) << on.err;
+    const Result off = run("--surface-layer off " + args + root() + "/layer_off");
+    ASSERT_EQ(off.code, 0) << off.err;
+    const json r_on = json::parse(read_file(root() + "/layer_on/report.json"));
+    const json r_off = json::parse(read_file(root() + "/layer_off/report.json"));
+    const json& layer = r_on["placement"]["surface_layer"];
+    EXPECT_TRUE(layer["enabled"].get<bool>());
+    EXPECT_FALSE(r_off["placement"]["surface_layer"]["enabled"].get<bool>());
+    EXPECT_EQ(r_off["placement"]["surface_layer"]["added"].get<std::size_t>(), 0u);
+    const std::size_t added = layer["added"].get<std::size_t>();
+    ASSERT_GT(added, 0u);
+    // The dense set is the grid plus the layer (both bake valid in the two rooms' free space).
+    const ProbeSet dense_on = read_probe_set_vdb(root() + "/layer_on/dense.vdb");
+    const ProbeSet dense_off = read_probe_set_vdb(root() + "/layer_off/dense.vdb");
+    EXPECT_EQ(dense_on.positions.size(), dense_off.positions.size() + added);
+    // The layer's probes face the 0.1 thick dividing wall (|x| <= 0.05) from both rooms, at the
+    // surface distance (a quarter of the spacing) and a 64th past it.
+    const double spacing = r_on["settings"]["spacing"].get<double>(), at = 0.05 + 0.25 * spacing * (1.0 + 1.0 / 64.0);
+    std::size_t left = 0, right = 0;
+    for (const auto& p : dense_on.positions) {
+        left += std::fabs(p.x + at) < 1e-4;
+        right += std::fabs(p.x - at) < 1e-4;
+    }
+    EXPECT_GT(left, 10u);
+    EXPECT_EQ(left, right);
+    for (const auto& p : dense_off.positions) EXPECT_GT(std::fabs(std::fabs(p.x) - at), 1e-4);
 }

@@ -351,6 +351,10 @@ int main(int argc, char** argv) {
     run_cmd->add_option("--spacing", r.spacing, "probe spacing (Poisson: minimum distance); default: ~1000 probes")->check(number_in(0, kHuge, true));
     run_cmd->add_option("--surface-distance", r.surface_distance, "minimum probe distance to surfaces; default spacing/4")->check(number_in(0, kHuge, true));
     run_cmd->add_flag("--offset-probes", r.offset_probes, "move probes that are too close to surfaces instead of dropping them");
+    run_cmd->add_option("--surface-layer", r.surface_layer,
+                        "auto, on or off: add probes at the surface distance in front of every surface, on both faces of "
+                        "thin walls, so that interpolation leaks no light through them (auto: on unless --placement user)")
+        ->capture_default_str();
     run_cmd->add_flag("--virtual-offset", r.virtual_offset, "move probes found inside geometry out through the back faces");
     run_cmd->add_option("--ep-source", r.ep_source, "where EPs go: free or walkable")->capture_default_str();
     run_cmd->add_option("--walkable-band", r.walkable_band, "LO,HI above floors for --ep-source walkable");

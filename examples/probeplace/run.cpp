@@ -253,19 +253,13 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     std::vector<std::uint32_t> all(n);
     for (std::uint32_t i = 0; i < n; ++i) all[i] = i;
     const int neighbours = q.connectivity.neighbours;
-    const auto error_of = [&](const std::vector<typename E::Coefficients>& values,
-                              const std::vector<typename E::Coefficients>& truth) {
-        pp::Metric<E> m(ms);
-        m.set_reference(truth.data(), truth.size());
-        double sum = 0.0;
-        for (std::size_t i = 0; i < values.size(); ++i) sum += m.point_error(i, values[i]);
-        return m.to_percent(sum);
-    };
     const auto dense_at_validation = pp::interpolate_subset<E, C>(s.dense.positions, all, probes, s.validation, r.lattice, neighbours);
     const auto kept_at_validation = pp::interpolate_subset<E, C>(s.dense.positions, kept, probes, s.validation, r.lattice, neighbours);
     const auto truth = pp::coefficient_rows<E>(s.validation_truth);
-    const double ground_truth_error = error_of(kept_at_validation, truth);
-    const double dense_ground_truth_error = error_of(dense_at_validation, truth);
+    const pp::ErrorFigures kept_truth = pp::error_figures<E>(ms, kept_at_validation, truth);
+    const pp::ErrorFigures dense_truth = pp::error_figures<E>(ms, dense_at_validation, truth);
+    const double ground_truth_error = kept_truth.metric_percent;
+    const double dense_ground_truth_error = dense_truth.metric_percent;
     const double training_error = r.error_percent;
     const double validation_error = r.validation_error_percent.value_or(0.0);
     const pp::RemovalRecord& record = r.record;
@@ -294,6 +288,12 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     report["bake"] = s.bake;
     report["ground_truth_error_percent"] = ground_truth_error;
     report["dense_ground_truth_error_percent"] = dense_ground_truth_error;
+    const auto figures_json = [](const pp::ErrorFigures& f) {
+        return json{{"metric_percent", f.metric_percent}, {"median_percent", f.median_percent},
+                    {"p90_percent", f.p90_percent}, {"energy_percent", f.energy_percent}};
+    };
+    report["ground_truth"] = {{"points", kept_truth.points}, {"criterion", o.criterion},
+                              {"kept", figures_json(kept_truth)}, {"dense", figures_json(dense_truth)}};
     report["evaluation"] = s.evaluation;
     report["evaluation"]["count"] = s.dense.evaluation_points.size();
     report["evaluation"]["per_dense_probe"] = double(s.dense.evaluation_points.size()) / double(std::max<std::size_t>(1, n));
@@ -332,9 +332,20 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
                   "the error anywhere in the EP volume\n",
                   s.dense.evaluation_points.size(), s.validation.size());
     summary += line;
-    std::snprintf(line, sizeof line, "vs ground truth   kept %.3f%%, dense %.3f%% (validation EPs)\n", ground_truth_error,
-                  dense_ground_truth_error);
+    std::snprintf(line, sizeof line,
+                  "vs ground truth   path traced at the %zu validation EPs: the light the engine shows, not the dense set\n",
+                  kept_truth.points);
     summary += line;
+    const auto truth_line = [&](const char* name, double kept_value, double dense_value, const char* meaning) {
+        std::snprintf(line, sizeof line, "  %-15s kept %7.3f%%, dense %7.3f%%   %s\n", name, kept_value, dense_value, meaning);
+        summary += line;
+    };
+    truth_line("metric", kept_truth.metric_percent, dense_truth.metric_percent,
+               "the contract metric: mean relative error over EPs and directions");
+    truth_line("median EP", kept_truth.median_percent, dense_truth.median_percent, "half of the EPs err less than this");
+    truth_line("90th pct EP", kept_truth.p90_percent, dense_truth.p90_percent, "nine EPs in ten err less than this");
+    truth_line("energy", kept_truth.energy_percent, dense_truth.energy_percent,
+               "sum |dY| / sum Y_ref: luminance error weighted by light (dark EPs count by their light)");
     std::snprintf(line, sizeof line, "bake              %d samples/probe, mean noise %.3f%%, %.1f s\n",
                   s.bake.value("samples", 0), 100.0 * s.bake.value("mean_noise", 0.0), s.bake.value("seconds", 0.0));
     summary += line;

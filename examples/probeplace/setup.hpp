@@ -173,6 +173,12 @@ inline std::size_t ep_memory_cap(const pp::ResourceBudget& budget, double probes
     return left > 0 ? static_cast<std::size_t>(std::min(4e9, left / pp::estimate::simplify_bytes(0.0, 1.0, row))) : 0;
 }
 
+/// --surface-layer: on and off as given; auto (the default) is on except for --placement user
+/// (a user's own positions are taken as they are).
+inline bool surface_layer_on(const RunOptions& o) {
+    return o.surface_layer == "on" || (o.surface_layer == "auto" && o.placement != "user");
+}
+
 /// Loads the scene, places and culls the dense probes, and scatters the EPs (not yet baked).
 /// `given` (may be null) replaces the scene file or built-in (benchmarks build scenes in code).
 inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene* given = nullptr) {
@@ -181,11 +187,12 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
         throw pp::InputError("give a scene file or --builtin NAME (one of them)");
     for (const auto& [name, value] : {std::pair<const char*, const std::string*>{"--placement", &o.placement},
                                       {"--ep-source", &o.ep_source}, {"--reference", &o.reference},
-                                      {"--bake-quality", &o.quality}, {"--encoding", &o.encoding}}) {
+                                      {"--bake-quality", &o.quality}, {"--encoding", &o.encoding},
+                                      {"--surface-layer", &o.surface_layer}}) {
         static const std::map<std::string, std::vector<std::string>> allowed = {
             {"--placement", {"grid", "jittered", "poisson", "user"}}, {"--ep-source", {"free", "walkable"}},
             {"--reference", {"dense", "ground-truth"}}, {"--bake-quality", {"draft", "default", "high"}},
-            {"--encoding", {"sh2", "sh3", "ambient_cube"}}};
+            {"--encoding", {"sh2", "sh3", "ambient_cube"}}, {"--surface-layer", {"auto", "on", "off"}}};
         const auto& options = allowed.at(name);
         if (std::find(options.begin(), options.end(), *value) == options.end())
             throw pp::InputError(std::string(name) + ": unknown value \"" + *value + "\"");
@@ -318,13 +325,39 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     pp::CullReport culled;
     const pp::NearestSurfaceQuery exact = pp::nearest_surface_query(s.tracing->embree, s.tracing->scene);
     dense = pp::cull_probes(dense, field, s.surface_distance, o.offset_probes, culled, &s.volumes, &exact);
+    // The surface layer: candidates at just past the surface distance in front of every surface,
+    // culled like the grid (those in corners, inside thin geometry or behind closed walls go).
+    pp::SurfaceLayerReport layer;
+    // A distance past the volumes' diagonal leaves no room for the layer (and the grid's culling
+    // then reports the empty set, naming --surface-distance).
+    pp::Box span;
+    for (const auto& b : s.volumes) span = span.empty() ? pp::Box{b.min, b.max} : pp::Box{glm::min(span.min, b.min), glm::max(span.max, b.max)};
+    if (surface_layer_on(o) && s.surface_distance < glm::length(span.extent())) {
+        const double samples = pp::surface_layer_samples(s.scene, s.spacing);
+        const std::string what = "the surface layer's " + number_text(samples) + " lattice points (--surface-layer, " + spacing_text + ")";
+        pp::require_time(budget, what, samples / 2e7);
+        // One candidate per lattice cell and facing at most (about 64 bytes each).
+        pp::require_memory(budget, what, std::min(samples, 6.0 * pp::estimate::grid_points(s.volumes, s.spacing)) * 64.0);
+        const pp::Clearance clear(field, s.surface_distance, &exact);
+        // At least a 64th of the spacing from the surface, whatever --surface-distance: a layer on
+        // the surface itself would be two probes at one point.
+        const double at = std::max(s.surface_distance, s.spacing / 64.0) * (1.0 + 1.0 / 64.0);
+        const auto added = pp::surface_layer(s.scene, s.volumes, s.spacing, at, clear, dense, &layer);
+        require_probes(double(dense.size() + added.size()), spacing_text + " and --surface-layer on");
+        dense.insert(dense.end(), added.begin(), added.end());
+    }
     if (dense.size() < 5)
         throw pp::InputError(scene_source + ": /probe_volumes: only " + std::to_string(dense.size()) +
                              " probes are left after culling at --surface-distance " + number_text(s.surface_distance) +
                              " (at least 5 are needed); use a smaller --spacing or --surface-distance");
     s.placement = {{"strategy", o.placement}, {"spacing", s.spacing}, {"placed", culled.input}, {"kept", culled.kept},
                    {"moved", culled.moved}, {"dropped_near_surface", culled.dropped_near_surface},
-                   {"surface_distance", s.surface_distance}};
+                   {"surface_distance", s.surface_distance},
+                   {"surface_layer", {{"enabled", surface_layer_on(o)}, {"samples", layer.samples},
+                                      {"too_close_to_another_surface", layer.too_close},
+                                      {"candidates", layer.candidates}, {"near_dense_dropped", layer.near_dense},
+                                      {"near_layer_dropped", layer.near_layer},
+                                      {"added", layer.candidates - layer.near_dense - layer.near_layer}}}};
 
     s.occupancy = pp::evaluation_occupancy(s.scene, field, ep_volumes, occupancy);
     // Validation EPs: uniform over the occupancy (an unbiased estimate of the error anywhere in

@@ -13,6 +13,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <tuple>
 #include <unordered_map>
 #include <vector>
 
@@ -95,6 +96,35 @@ private:
     double band_ = 1.0;
 };
 
+/// Whether points lie at least `min_distance` from every triangle: the field's guaranteed lower
+/// bound accepts most at once; where it cannot decide (within about a voxel diagonal of the
+/// threshold) the exact query does when given, so the answer is the exact distance's and does not
+/// depend on where a point sits in the field's voxel lattice. Without `exact`, points the bound
+/// cannot accept are refused (a conservative answer).
+class Clearance {
+public:
+    Clearance(const DistanceField& field, double min_distance, const NearestSurfaceQuery* exact)
+        : field_(&field), min_(min_distance), exact_(exact),
+          // The field stores floats: its bound is trusted only with a margin above float rounding.
+          slack_(1e-5 * field.band() + 1e-4 * field.voxel_size()) {}
+    /// The test; `nearest` (may be null) gets the nearest surface point when the exact query ran.
+    bool operator()(const glm::dvec3& p, NearestSurface* nearest = nullptr) const {
+        if (field_->lower_bound(p) >= min_ + slack_) return true;
+        if (!exact_) return false;
+        const NearestSurface found = (*exact_)(p, field_->band());
+        if (nearest) *nearest = found;
+        return found.distance >= min_;
+    }
+    double slack() const { return slack_; }
+    bool exact() const { return exact_ != nullptr; }
+
+private:
+    const DistanceField* field_;
+    double min_;
+    const NearestSurfaceQuery* exact_;
+    double slack_;
+};
+
 /// Why probes were dropped or moved (the placement report).
 struct CullReport {
     std::size_t input = 0;
@@ -147,6 +177,41 @@ PROBEPLACE_VDB_INLINE std::vector<glm::vec3> cull_probes(const std::vector<glm::
                                                          double min_distance, bool move, CullReport& report,
                                                          const std::vector<PlacementBox>* volumes = nullptr,
                                                          const NearestSurfaceQuery* exact = nullptr);
+
+/// What surface_layer made.
+struct SurfaceLayerReport {
+    std::size_t samples = 0;        ///< lattice points whose foot lies on a triangle
+    std::size_t candidates = 0;     ///< one per lattice cell and facing, inside the volumes
+    std::size_t too_close = 0;      ///< offset points nearer another surface than the clearance
+    std::size_t near_dense = 0;     ///< dropped: within a quarter of the spacing of a dense probe
+    std::size_t near_layer = 0;     ///< dropped: within an eighth of it of a layer point kept before
+};
+
+/// A layer of probe candidates in front of every surface, on both faces. The lattice of
+/// `spacing` is the grid of volumes[0] (place_grid's points); each lattice point within
+/// distance + spacing of a triangle's plane whose foot on the plane lies in the triangle gives the
+/// foot offset by `distance` along the normal and against it; in each lattice cell the offset point
+/// nearest the cell's centre is kept for each facing (the offset direction's dominant axis and
+/// sign: the two faces of a thin wall are two facings). So on a wall aligned with the grid the
+/// layer repeats the grid's rows at `distance` from it, and the hull faces of the grid hold layer
+/// probes too. Points outside the box each volume's grid spans (the grid's outer rows: the layer
+/// never moves the dense set's hull), within spacing/4 of a `dense` probe or within spacing/8 of
+/// a layer point kept before them (in the output's order) are left out, and so
+/// are offset points that fail `clear` (the surface distance: those inside thin geometry, in
+/// corners and behind closed walls), before the choice in each cell, so that a bad point never
+/// hides a good one. The bake's validity test drops the rest inside geometry. Tetrahedra of a
+/// dense set with this layer cross a wall only in the slab between the layers on its two faces:
+/// the light of one side leaks no further than that. Deterministic and independent of the
+/// triangles' order: the output is sorted by cell and facing, ties broken by position.
+/// InputError for a bad spacing or distance.
+PROBEPLACE_VDB_INLINE std::vector<glm::vec3> surface_layer(const Scene& scene, const std::vector<PlacementBox>& volumes,
+                                                           double spacing, double distance, const Clearance& clear,
+                                                           const std::vector<glm::vec3>& dense,
+                                                           SurfaceLayerReport* report = nullptr);
+
+/// The lattice points surface_layer visits (its cost, for the resource guard): those in each
+/// triangle's bounds grown by the spacing.
+PROBEPLACE_VDB_INLINE double surface_layer_samples(const Scene& scene, double spacing);
 
 /// The volumes that overlap `bounds`, clipped to them (probes far outside the geometry light
 /// nothing, and an unclipped huge volume would ask for a huge grid); the others, and every
@@ -381,15 +446,8 @@ PROBEPLACE_VDB_INLINE std::vector<glm::vec3> cull_probes(const std::vector<glm::
                 return true;
         return false;
     };
-    // The field stores floats: its bound is trusted only with a margin above float rounding.
-    const double slack = 1e-5 * field.band() + 1e-4 * field.voxel_size();
-    // Far enough, and (with `exact`) the nearest surface point when it is not.
-    const auto far_enough = [&](const glm::dvec3& p, NearestSurface* nearest) {
-        if (field.lower_bound(p) >= min_distance + slack) return true;
-        if (!exact) return false;
-        *nearest = (*exact)(p, field.band());
-        return nearest->distance >= min_distance;
-    };
+    const Clearance far_enough(field, min_distance, exact);
+    const double slack = far_enough.slack();
     // Just past the distance after a push (exact), or past the lower bound's slack (field only).
     const double target = exact ? min_distance * (1.0 + 1.0 / 1024.0) + slack : min_distance + 2.0 * diagonal;
     report.input += probes.size();
@@ -420,6 +478,164 @@ PROBEPLACE_VDB_INLINE std::vector<glm::vec3> cull_probes(const std::vector<glm::
         out.emplace_back(p);
     }
     report.kept += out.size();
+    return out;
+}
+
+PROBEPLACE_VDB_INLINE double surface_layer_samples(const Scene& scene, double spacing) {
+    double cells = 0.0;
+    const double reach = spacing;
+    for (const auto& tri : scene.triangles) {
+        const glm::dvec3 a(scene.vertices[tri.x]), b(scene.vertices[tri.y]), c(scene.vertices[tri.z]);
+        const glm::dvec3 extent = (glm::max(a, glm::max(b, c)) - glm::min(a, glm::min(b, c)) + 2.0 * reach) / spacing + 1.0;
+        cells += extent.x * extent.y * extent.z;
+    }
+    return cells;
+}
+
+PROBEPLACE_VDB_INLINE std::vector<glm::vec3> surface_layer(const Scene& scene, const std::vector<PlacementBox>& volumes,
+                                                           double spacing, double distance, const Clearance& clear,
+                                                           const std::vector<glm::vec3>& dense, SurfaceLayerReport* report) {
+    detail::check_spacing(spacing, "the surface layer's spacing");
+    if (!(distance > 0.0) || !std::isfinite(distance))
+        throw InputError("surface layer: the distance must be a positive number, got " + std::to_string(distance));
+    detail::check_boxes(volumes);
+    SurfaceLayerReport local;
+    SurfaceLayerReport& r = report ? *report : local;
+    // The lattice: cells of the spacing centred on place_grid's points in volumes[0]. The layer
+    // stays inside the box each volume's grid spans: a layer probe past the grid's outer rows
+    // would move the dense set's hull, and the long thin tetrahedra from it to the grid's far
+    // rows would blend a wall's light across a room (measured on two-rooms: the unlit room's
+    // floor three times too bright).
+    std::vector<PlacementBox> spans;
+    glm::dvec3 origin(0.0);
+    for (std::size_t v = 0; v < volumes.size(); ++v) {
+        const PlacementBox& b = volumes[v];
+        PlacementBox span;
+        for (int a = 0; a < 3; ++a) {
+            const int n = detail::grid_count(b.min[a], b.max[a], spacing);
+            const double start = b.min[a] + 0.5 * ((double(b.max[a]) - b.min[a]) - (n - 1) * spacing);
+            // Grown by a little: layer points on the grid's outer rows are computed in double.
+            span.min[a] = static_cast<float>(start - 1e-4 * spacing);
+            span.max[a] = static_cast<float>(start + (n - 1) * spacing + 1e-4 * spacing);
+            if (v == 0) origin[a] = start;
+        }
+        spans.push_back(span);
+    }
+    const auto inside = [&](const glm::dvec3& p) {
+        for (const auto& b : spans)
+            if (p.x >= b.min.x && p.y >= b.min.y && p.z >= b.min.z && p.x <= b.max.x && p.y <= b.max.y && p.z <= b.max.z)
+                return true;
+        return false;
+    };
+    struct Key {
+        std::int64_t i, j, k;
+        int facing;
+        bool operator==(const Key& o) const { return i == o.i && j == o.j && k == o.k && facing == o.facing; }
+        bool operator<(const Key& o) const {
+            return i != o.i ? i < o.i : j != o.j ? j < o.j : k != o.k ? k < o.k : facing < o.facing;
+        }
+    };
+    struct KeyHash {
+        std::size_t operator()(const Key& key) const {
+            return static_cast<std::size_t>(detail::splitmix64(static_cast<std::uint64_t>(key.i) * 0x9E3779B97F4A7C15ull ^
+                                                               static_cast<std::uint64_t>(key.j) * 0xC2B2AE3D27D4EB4Full ^
+                                                               static_cast<std::uint64_t>(key.k) * 0x165667B19E3779F9ull ^
+                                                               static_cast<std::uint64_t>(key.facing)));
+        }
+    };
+    struct Best {
+        double gap;
+        glm::dvec3 p;
+    };
+    std::unordered_map<Key, Best, KeyHash> cells;
+    // Lattice points this near a triangle's plane project onto it: every lattice column across
+    // the plane has one, so the layer lies on the grid's rows wherever a wall is aligned with it.
+    const double reach = spacing;
+    for (std::size_t t = 0; t < scene.triangles.size(); ++t) {
+        const auto& tri = scene.triangles[t];
+        const glm::dvec3 a(scene.vertices[tri.x]), b(scene.vertices[tri.y]), c(scene.vertices[tri.z]);
+        glm::dvec3 n = glm::cross(b - a, c - a);
+        const double length = glm::length(n);
+        if (!(length > 0.0) || !std::isfinite(length)) continue;
+        n /= length;
+        // Barycentric coordinates in the triangle's plane (Ericson's dot-product form).
+        const glm::dvec3 e0 = b - a, e1 = c - a;
+        const double d00 = glm::dot(e0, e0), d01 = glm::dot(e0, e1), d11 = glm::dot(e1, e1), denominator = d00 * d11 - d01 * d01;
+        if (!(denominator > 0.0)) continue;
+        const glm::dvec3 lo = glm::min(a, glm::min(b, c)) - reach, hi = glm::max(a, glm::max(b, c)) + reach;
+        const glm::dvec3 first = glm::ceil((lo - origin) / spacing), last = glm::floor((hi - origin) / spacing);
+        for (double i = first.x; i <= last.x; ++i)
+            for (double j = first.y; j <= last.y; ++j)
+                for (double k = first.z; k <= last.z; ++k) {
+                    const glm::dvec3 centre = origin + glm::dvec3(i, j, k) * spacing;
+                    const double height = glm::dot(centre - a, n);
+                    if (std::fabs(height) > reach) continue;
+                    const glm::dvec3 p = centre - height * n, f = p - a;  // the lattice point's foot on the plane
+                    const double d20 = glm::dot(f, e0), d21 = glm::dot(f, e1);
+                    const double v = (d11 * d20 - d01 * d21) / denominator, w = (d00 * d21 - d01 * d20) / denominator;
+                    // A foot on an edge belongs to both triangles whatever the rounding (the
+                    // cell's choice removes the duplicate): a translated scene rounds differently.
+                    if (v < -1e-4 || w < -1e-4 || v + w > 1.0 + 1e-4) continue;
+                    ++r.samples;
+                    for (const double side : {1.0, -1.0}) {
+                        const glm::dvec3 q = p + side * distance * n;
+                        if (!inside(q)) continue;
+                        if (!clear(q)) {
+                            ++r.too_close;
+                            continue;
+                        }
+                        const glm::dvec3 d = side * n;
+                        int axis = 0;
+                        for (int e = 1; e < 3; ++e)
+                            if (std::fabs(d[e]) > std::fabs(d[axis])) axis = e;
+                        const glm::dvec3 cell = glm::round((q - origin) / spacing);
+                        const Key key{static_cast<std::int64_t>(cell.x), static_cast<std::int64_t>(cell.y),
+                                      static_cast<std::int64_t>(cell.z), 2 * axis + (d[axis] < 0.0 ? 1 : 0)};
+                        const double gap = glm::length(q - (origin + cell * spacing));
+                        auto [it, added] = cells.try_emplace(key, Best{gap, q});
+                        if (!added && (gap < it->second.gap ||
+                                       (gap == it->second.gap && std::tie(q.x, q.y, q.z) < std::tie(it->second.p.x, it->second.p.y, it->second.p.z))))
+                            it->second = Best{gap, q};
+                    }
+                }
+    }
+    std::vector<std::pair<Key, glm::dvec3>> sorted;
+    sorted.reserve(cells.size());
+    for (const auto& [key, best] : cells) sorted.emplace_back(key, best.p);
+    std::sort(sorted.begin(), sorted.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+    r.candidates += sorted.size();
+    // Dense probes (and the layer's kept points) hashed in cells of spacing/4: a candidate closer
+    // than that to a dense probe, or than spacing/8 to a layer point kept before it (where two
+    // faces meet at a corner), is left out.
+    const double near = 0.25 * spacing;
+    std::unordered_map<Key, std::vector<std::pair<glm::dvec3, bool>>, KeyHash> buckets;  // point, from the layer
+    const auto bucket_of = [&](const glm::dvec3& p) {
+        const glm::dvec3 c = glm::floor((p - origin) / near);
+        return Key{static_cast<std::int64_t>(c.x), static_cast<std::int64_t>(c.y), static_cast<std::int64_t>(c.z), 0};
+    };
+    for (const auto& p : dense) buckets[bucket_of(glm::dvec3(p))].emplace_back(glm::dvec3(p), false);
+    std::vector<glm::vec3> out;
+    for (const auto& [key, q] : sorted) {
+        const Key c = bucket_of(q);
+        bool close_dense = false, close_layer = false;
+        for (int dx = -1; dx <= 1; ++dx)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dz = -1; dz <= 1; ++dz) {
+                    const auto found = buckets.find(Key{c.i + dx, c.j + dy, c.k + dz, 0});
+                    if (found == buckets.end()) continue;
+                    for (const auto& [p, layered] : found->second) {
+                        const double gap = glm::length(p - q);
+                        if (!layered && gap < near) close_dense = true;
+                        if (layered && gap < 0.5 * near) close_layer = true;
+                    }
+                }
+        if (close_dense || close_layer) {
+            ++(close_dense ? r.near_dense : r.near_layer);
+            continue;
+        }
+        buckets[c].emplace_back(q, true);
+        out.emplace_back(q);
+    }
     return out;
 }
 
