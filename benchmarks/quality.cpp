@@ -1,7 +1,9 @@
 // probeplace_quality: the pipeline's quality, measured (the figures in the README and the issue
 // note). For each scene (built-in Cornell box, two-rooms and courtyard; Sponza from
-// ../shared/scenes with its README's lighting, skipped when absent), with the surface layer off
-// and on (--layer off|on|both, default both):
+// ../shared/scenes with its README's lighting, skipped when absent), in three variants
+// (--variants LIST, default "off,on,visibility"; also "visibility-only"): the surface layer
+// off; on; on with visibility-weighted interpolation (--visibility on: baked visibility, the
+// simplifier and every measurement weighting by it); visibility without the layer:
 //   1. the tolerance point: probes kept at 3% with the luminance and the chrominance criterion;
 //   2. at that 3% count (luminance), our set against the dense probes nearest to a uniform grid
 //      of the same count and against random subsets (the mean of 5) of the same count, against
@@ -15,11 +17,12 @@
 //      wall (doorway included), the mean interpolated irradiance over the true one, for the dense
 //      set and ours; and the doorway EPs' ground-truth error.
 // Bake and simplification times, and what the layer adds to the dense count, are reported too.
-// Usage: probeplace_quality [--quick] [--layer off|on|both] [scene...]   (--quick: draft bake, fewer EPs)
+// Usage: probeplace_quality [--quick] [--variants off,on,visibility] [scene...]   (--quick: draft bake, fewer EPs)
 #include "../examples/probeplace/setup.hpp"
 #include "../tests/shared_scenes.hpp"
 
 #include <cstring>
+#include <sstream>
 #include <random>
 
 using namespace probeplace_cli;
@@ -27,7 +30,14 @@ using namespace probeplace_cli;
 namespace {
 
 using E = pp::SH3;
-using C = pp::DelaunayConnectivity;
+/// Interpolation at `points` from the probes `ids`, with visibility weighting when the set has it.
+std::vector<E::Coefficients> at(const Setup& s, const std::vector<std::uint32_t>& ids, const std::vector<E::Coefficients>& probes,
+                                const std::vector<glm::vec3>& points) {
+    if (s.dense.visibility.empty())
+        return pp::interpolate_subset<E, pp::DelaunayConnectivity>(s.dense.positions, ids, probes, points, 0.0, 0);
+    return pp::interpolate_subset<E, pp::VisibleDelaunayConnectivity>(s.dense.positions, ids, probes, points, 0.0, 0,
+                                                                      &s.dense.visibility);
+}
 
 struct Sets {
     std::vector<std::uint32_t> all;
@@ -66,6 +76,7 @@ pp::RemovalRecord simplify_to(const Setup& s, const pp::MetricSettings& ms) {
     q.settings.threads = 2;
     q.spatial_order = false;  // as probeplace run: the scatter is in VDB leaf order
     q.keep_evaluation_points = false;
+    q.connectivity.visibility = !dense.visibility.empty();
     return pp::simplify_probe_set(dense, q).record;
 }
 
@@ -118,9 +129,11 @@ json figures_json(const pp::ErrorFigures& f) {
     return {{"metric", f.metric_percent}, {"median", f.median_percent}, {"p90", f.p90_percent}, {"energy", f.energy_percent}};
 }
 
-void scene_report(const std::string& name, const pp::Scene* given, bool quick, const std::string& layer, json& all_results) {
+void scene_report(const std::string& name, const pp::Scene* given, bool quick, const std::string& variant, json& all_results) {
     RunOptions o;
-    o.surface_layer = layer;
+    o.surface_layer = variant == "off" || variant == "visibility-only" ? "off" : "on";
+    o.visibility = variant == "visibility" || variant == "visibility-only" ? "on" : "off";
+    const std::string layer = variant;
     if (!given) o.builtin = name;
     o.quality = quick ? "draft" : "default";
     o.eps = quick ? "1500" : "auto";  // auto: the run's default, from the dense set's stars
@@ -134,13 +147,13 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, c
     StageReporter stages;
     Setup s = prepare(o, stages, given);
     bake_setup<E>(o, s, stages);
-    place_evaluation_points<E, C>(o, s, stages);
+    place_evaluation_points<E, pp::DelaunayConnectivity>(o, s, stages);  // stars: topology only
     const std::size_t n = s.dense.positions.size();
     const auto probes = pp::coefficient_rows<E>(s.dense.coefficients);
     std::vector<std::uint32_t> all(n);
     for (std::uint32_t i = 0; i < n; ++i) all[i] = i;
-    const auto reference = pp::interpolate_subset<E, C>(s.dense.positions, all, probes, s.dense.evaluation_points, 0.0, 0);
-    const auto dense_validation = pp::interpolate_subset<E, C>(s.dense.positions, all, probes, s.validation, 0.0, 0);
+    const auto reference = at(s, all, probes, s.dense.evaluation_points);
+    const auto dense_validation = at(s, all, probes, s.validation);
     const auto truth = pp::coefficient_rows<E>(s.validation_truth);
     Options lum_o, chroma_o;
     chroma_o.criterion = "chrominance";
@@ -164,9 +177,13 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, c
     result["dense_ground_truth_error"] = error_of(lum, dense_validation, truth);
     result["surface_layer"] = s.placement["surface_layer"];
     result["simplify_seconds"] = stages.timings["simplify (luminance, chrominance)"];
-    std::printf("\n## %s, surface layer %s: %zu dense probes (%zu from the layer), %zu EPs, %zu validation EPs; bake %.1f s, "
+    std::printf("\n## %s, %s: %zu dense probes (%zu from the layer), %zu EPs, %zu validation EPs; bake %.1f s, "
                 "simplify (both criteria, to 10%%) %.2f s\n",
-                name.c_str(), layer.c_str(), n, s.placement["surface_layer"]["added"].get<std::size_t>(),
+                name.c_str(), variant == "off"               ? "surface layer off"
+                : variant == "on"              ? "surface layer on"
+                : variant == "visibility-only" ? "visibility without the surface layer"
+                                               : "surface layer and visibility",
+                n, s.placement["surface_layer"]["added"].get<std::size_t>(),
                 s.dense.evaluation_points.size(), s.validation.size(), s.bake["seconds"].get<double>(),
                 result["simplify_seconds"].get<double>());
     std::printf("kept at 3%%: luminance %zu (%.1f%%), chrominance %zu (%.1f%%); dense set vs ground truth %.2f%%\n",
@@ -177,7 +194,7 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, c
         const std::size_t k = lum_count;
         const auto ours = pp::apply_prefix(lum_record, n - k, n);
         const auto figures = [&](const std::vector<std::uint32_t>& ids) {
-            return pp::error_figures<E>(lum, pp::interpolate_subset<E, C>(s.dense.positions, ids, probes, s.validation, 0.0, 0), truth);
+            return pp::error_figures<E>(lum, at(s, ids, probes, s.validation), truth);
         };
         const pp::ErrorFigures f_ours = figures(ours), f_grid = figures(grid_subset(s, k)),
                                f_dense = pp::error_figures<E>(lum, dense_validation, truth);
@@ -218,8 +235,8 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, c
         const std::pair<const char*, std::vector<std::uint32_t>> sets[3] = {
             {"ours (luminance)", ours}, {"uniform grid", grid_subset(s, k)}, {"random", random_set}};
         for (const auto& [label, ids] : sets) {
-            const double train = error_of(lum, pp::interpolate_subset<E, C>(s.dense.positions, ids, probes, s.dense.evaluation_points, 0.0, 0), reference);
-            const auto at_validation = pp::interpolate_subset<E, C>(s.dense.positions, ids, probes, s.validation, 0.0, 0);
+            const double train = error_of(lum, at(s, ids, probes, s.dense.evaluation_points), reference);
+            const auto at_validation = at(s, ids, probes, s.validation);
             const double validation = error_of(lum, at_validation, dense_validation);
             const double ground = error_of(lum, at_validation, truth);
             std::printf("| %.0f%% | %s | %zu | %.2f%% | %.2f%% | %.2f%% |\n", 100 * fraction, label, ids.size(), train, validation, ground);
@@ -253,7 +270,7 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, c
             if (std::fabs(p.x) < 0.55f && std::fabs(p.z) < 0.5f && p.y < 2.1f) doorway.push_back(i);
         }
         const auto kept = pp::apply_prefix(lum_record, n - lum_count, n);
-        const auto ours = pp::interpolate_subset<E, C>(s.dense.positions, kept, probes, s.validation, 0.0, 0);
+        const auto ours = at(s, kept, probes, s.validation);
         const double true_mean = mean_luminance(truth, near_wall);
         const double dense_ratio = mean_luminance(dense_validation, near_wall) / true_mean;
         const double ours_ratio = mean_luminance(ours, near_wall) / true_mean;
@@ -268,19 +285,28 @@ void scene_report(const std::string& name, const pp::Scene* given, bool quick, c
                     near_wall.size(), dense_ratio, kept.size(), ours_ratio, doorway.size(), dense_door, ours_door);
     }
     result["timings_s"] = stages.timings;
-    all_results[name + "/surface-layer-" + layer] = result;
+    if (!s.bake["visibility"].is_null()) result["visibility_seconds"] = s.bake["visibility"]["seconds"];
+    all_results[name + "/" + variant] = result;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
     bool quick = false;
-    std::vector<std::string> scenes, layers = {"off", "on"};
+    std::vector<std::string> scenes, layers = {"off", "on", "visibility"};
     for (int i = 1; i < argc; ++i) {
         if (std::strcmp(argv[i], "--quick") == 0) quick = true;
-        else if (std::strcmp(argv[i], "--layer") == 0 && i + 1 < argc) {
-            const std::string v = argv[++i];
-            layers = v == "both" ? std::vector<std::string>{"off", "on"} : std::vector<std::string>{v};
+        else if (std::strcmp(argv[i], "--variants") == 0 && i + 1 < argc) {
+            layers.clear();
+            std::stringstream list(argv[++i]);
+            for (std::string v; std::getline(list, v, ',');) {
+                if (v != "off" && v != "on" && v != "visibility" && v != "visibility-only") {
+                    std::fprintf(stderr, "probeplace_quality: --variants: unknown variant \"%s\" (off, on, visibility, visibility-only)\n",
+                                 v.c_str());
+                    return 2;
+                }
+                layers.push_back(v);
+            }
         } else
             scenes.push_back(argv[i]);
     }

@@ -46,6 +46,8 @@ foreach(_t test_scene test_bake)
   probeplace_uses_openmesh(${_t})
 endforeach()
 
+probeplace_test(test_visibility bake test_visibility.cpp)
+target_link_libraries(test_visibility PRIVATE probeplace::bake probeplace::knn)
 probeplace_test(test_placement vdb test_placement.cpp)
 target_link_libraries(test_placement PRIVATE probeplace_vdb_compiled probeplace::scene probeplace::bake)
 probeplace_uses_openmesh(test_placement)
@@ -67,10 +69,10 @@ add_test(NAME core_headers_are_glm_only
   COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER} -DSOURCE=${CMAKE_CURRENT_SOURCE_DIR}/core_only.cpp
           -DINCLUDE=${PROJECT_SOURCE_DIR}/include -P ${CMAKE_CURRENT_SOURCE_DIR}/check_core_only.cmake)
 set_tests_properties(core_headers_are_glm_only PROPERTIES LABELS core)
-# What runtime.hpp says an engine copies: it and core/geometry.hpp, with GLM.
+# What runtime.hpp says an engine copies: it, core/geometry.hpp and core/visibility.hpp, with GLM.
 add_test(NAME runtime_header_needs_geometry_only
   COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER} -DSOURCE=${CMAKE_CURRENT_SOURCE_DIR}/runtime_only.cpp
-          -DINCLUDE=${PROJECT_SOURCE_DIR}/include "-DPROBEPLACE_ALLOWED=runtime\\.hpp|core/geometry\\.hpp"
+          -DINCLUDE=${PROJECT_SOURCE_DIR}/include "-DPROBEPLACE_ALLOWED=runtime\\.hpp|core/geometry\\.hpp|core/visibility\\.hpp"
           -P ${CMAKE_CURRENT_SOURCE_DIR}/check_core_only.cmake)
 set_tests_properties(runtime_header_needs_geometry_only PROPERTIES LABELS core)
 

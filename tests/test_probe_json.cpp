@@ -27,6 +27,7 @@ ProbeSet sample_set() {
     s.source_indices = {4, 5, 6, 7, 8};
     s.noise = {0.001f, 0.002f, 0.0031f, 0.5f, 1e-7f};
     s.invalid = {2};
+    for (std::size_t k = 0; k < 5 * kVisibilityFloats; ++k) s.visibility.push_back(0.5f + 1e-3f * float(k));
     return s;
 }
 
@@ -60,6 +61,7 @@ TEST(ProbeSetJson, RoundTripsBitIdentically) {
     EXPECT_EQ(r.source_indices, s.source_indices);
     EXPECT_EQ(r.noise, s.noise);
     EXPECT_EQ(r.invalid, s.invalid);
+    EXPECT_EQ(r.visibility, s.visibility);
     EXPECT_EQ(std::memcmp(r.evaluation_points.data(), s.evaluation_points.data(), 2 * sizeof(glm::vec3)), 0);
 }
 
@@ -80,6 +82,14 @@ TEST(ProbeSetJson, BadInputNamesTheFileAndPath) {
         {with("source_indices", "[1]"), "/source_indices"},
         {with("noise", "[0.1]"), "/noise"},
         {with("invalid", "[99]"), "/invalid/0"},
+        // Visibility of the wrong version, size or sign.
+        {with("visibility", "[1, 2]"), "/visibility: expected an object"},
+        {with("visibility", R"({"format": "probeplace/visibility@2", "texels": 8, "moments": []})"),
+         "/visibility/format: expected \"probeplace/visibility@1\""},
+        {with("visibility", R"({"format": "probeplace/visibility@1", "texels": 16, "moments": []})"), "/visibility/texels: expected 8"},
+        {with("visibility", R"({"format": "probeplace/visibility@1", "texels": 8, "moments": [[1]]})"),
+         "/visibility/moments: has 1 rows but there are 5 positions"},
+        {with("visibility", R"({"format": "probeplace/visibility@1", "texels": 8})"), "/visibility/moments: missing"},
     };
     for (const auto& c : cases) {
         const std::string e = error_of(c.text);
@@ -97,6 +107,13 @@ TEST(ProbeSetJson, BadInputNamesTheFileAndPath) {
     huge.replace(huge.find(first), first.size(), "1e999");
     EXPECT_NE(error_of(huge).find("in.json: not a finite number"), std::string::npos) << error_of(huge);
     EXPECT_NE(error_of(huge).find("1e999"), std::string::npos) << error_of(huge);
+    j = nlohmann::json::parse(text);
+    j["visibility"]["moments"][3].erase(0);
+    EXPECT_NE(error_of(j.dump()).find("/visibility/moments/3: has 127 values, expected 128"), std::string::npos) << error_of(j.dump());
+    j = nlohmann::json::parse(text);
+    j["visibility"]["moments"][1][5] = -1.0;
+    EXPECT_NE(error_of(j.dump()).find("/visibility/moments/1/5: a distance moment must not be negative"), std::string::npos);
+    j = nlohmann::json::parse(text);
     j["positions"][1][2] = nullptr;
     EXPECT_NE(error_of(j.dump()).find("/positions/1/2: expected a number, got null"), std::string::npos);
 }

@@ -504,3 +504,44 @@ TEST(Run, TheSurfaceLayerIsOnByDefaultAndAddsProbesOnBothSidesOfTheThinWall) {
     EXPECT_EQ(left, right);
     for (const auto& p : dense_off.positions) EXPECT_GT(std::fabs(std::fabs(p.x) - at), 1e-4);
 }
+
+TEST(Run, VisibilityIsBakedWeightsTheSimplificationAndIsExported) {
+    const std::string d = root() + "/visibility";
+    const Result r = run("--builtin two-rooms --visibility on --samples 64 --eps 600 --validation-eps 200 --seed 2 --out " + d);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const json report = json::parse(read_file(d + "/report.json"));
+    EXPECT_EQ(report["settings"]["connectivity"], "delaunay+visibility");
+    EXPECT_EQ(report["bake"]["visibility"]["format"], "probeplace/visibility@1");
+    const ProbeSet dense = read_probe_set_vdb(d + "/dense.vdb");
+    const ProbeSet kept = read_probe_set(d + "/probes.json");
+    ASSERT_EQ(dense.visibility.size(), dense.positions.size() * kVisibilityFloats);
+    ASSERT_EQ(kept.visibility.size(), kept.positions.size() * kVisibilityFloats);
+    // The kept probes carry their dense rows, and the .vdb output the same as the JSON.
+    for (std::size_t i = 0; i < kept.positions.size(); ++i)
+        for (std::size_t k = 0; k < kVisibilityFloats; ++k)
+            ASSERT_EQ(kept.visibility[i * kVisibilityFloats + k], dense.visibility[kept.source_indices[i] * kVisibilityFloats + k]);
+    EXPECT_EQ(read_probe_set_vdb(d + "/probes.vdb").visibility, kept.visibility);
+    // The training error in the report is the visibility-weighted one, recomputed from scratch.
+    const auto probes = coefficient_rows<SH3>(dense.coefficients);
+    const std::vector<std::uint32_t> ids(kept.source_indices.begin(), kept.source_indices.end());
+    std::vector<std::uint32_t> all(dense.positions.size());
+    for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
+    const double lattice = 0.0;  // chosen from the dense probes, as the run's first build does
+    const auto values = interpolate_subset<SH3, VisibleDelaunayConnectivity>(dense.positions, ids, probes, dense.evaluation_points,
+                                                                             lattice, 0, &dense.visibility);
+    const auto reference = interpolate_subset<SH3, VisibleDelaunayConnectivity>(dense.positions, all, probes, dense.evaluation_points,
+                                                                                lattice, 0, &dense.visibility);
+    Metric<SH3> m(MetricSettings{});
+    m.set_reference(reference.data(), reference.size());
+    double sum = 0.0;
+    for (std::size_t i = 0; i < values.size(); ++i) sum += m.point_error(i, values[i]);
+    EXPECT_NEAR(m.to_percent(sum), report["error_percent"].get<double>(), 1e-3);
+    // Options that cannot combine are refused, naming both.
+    const Result knn = run("--builtin two-rooms --visibility on --connectivity knn:4 --samples 64 --out " + root() + "/visibility_knn");
+    EXPECT_EQ(knn.code, 2);
+    EXPECT_NE(knn.err.find("--visibility on needs --connectivity delaunay"), std::string::npos) << knn.err;
+    EXPECT_TRUE(files_in(root() + "/visibility_knn").empty());
+    const Result bad = run("--builtin two-rooms --visibility maybe --out " + root() + "/visibility_bad");
+    EXPECT_EQ(bad.code, 2);
+    EXPECT_NE(bad.err.find("--visibility: unknown value \"maybe\""), std::string::npos) << bad.err;
+}

@@ -27,6 +27,7 @@ ProbeSet sample(bool with_optional) {
         for (std::uint32_t i = 0; i < 500; ++i) s.source_indices.push_back(3 * i + 1);
         for (int i = 0; i < 500; ++i) s.noise.push_back(std::fabs(u(rng)) * 1e-3f);
         s.invalid = {3, 250};
+        for (std::size_t k = 0; k < 500 * kVisibilityFloats; ++k) s.visibility.push_back(std::fabs(u(rng)));
         for (int e = 0; e < 300; ++e) {
             s.evaluation_points.push_back({u(rng), u(rng), u(rng)});
             for (int k = 0; k < 27; ++k) s.reference.push_back(u(rng));
@@ -51,6 +52,7 @@ TEST(VdbProbeField, RoundTripIsBitIdentical) {
         EXPECT_EQ(r.source_indices, s.source_indices);
         EXPECT_EQ(r.noise, s.noise);
         EXPECT_EQ(r.invalid, s.invalid);
+        EXPECT_EQ(r.visibility, s.visibility);
         ASSERT_EQ(r.evaluation_points.size(), s.evaluation_points.size());
         if (!s.evaluation_points.empty()) {  // memcmp must not see the null data() of empty vectors
             EXPECT_EQ(std::memcmp(r.evaluation_points.data(), s.evaluation_points.data(), s.evaluation_points.size() * sizeof(glm::vec3)), 0);
@@ -103,5 +105,44 @@ TEST(VdbProbeField, BadFilesGiveClearErrors) {
         FAIL();
     } catch (const InputError& e) {
         EXPECT_NE(std::string(e.what()).find("grid \"probes\": missing attribute \"coefficients\""), std::string::npos) << e.what();
+    }
+    // Visibility data of another version, or of the wrong size (a stride other than 128).
+    {
+        ProbeSet good;
+        good.encoding = "sh3";
+        good.positions = {{0, 0, 0}, {1, 1, 1}};
+        good.coefficients.assign(2 * 27, 0.5f);
+        good.visibility.assign(2 * kVisibilityFloats, 1.0f);
+        write_probe_set_vdb(temp("visible.vdb"), good);
+        const auto rewrite = [&](const std::string& name, auto&& change) {
+            openvdb::io::File in(temp("visible.vdb"));
+            in.open();
+            openvdb::GridPtrVecPtr grids = in.getGrids();
+            in.close();
+            for (const auto& g : *grids)
+                if (auto points = openvdb::gridPtrCast<openvdb::points::PointDataGrid>(g)) change(*points);
+            openvdb::io::File out(temp(name));
+            out.setCompression(openvdb::io::COMPRESS_ZIP);
+            out.write(*grids);
+        };
+        rewrite("visible_v2.vdb", [](openvdb::points::PointDataGrid& g) {
+            g.removeMeta("visibility_format");
+            g.insertMeta("visibility_format", openvdb::StringMetadata("probeplace/visibility@2"));
+        });
+        rewrite("visible_stride.vdb", [](openvdb::points::PointDataGrid& g) {
+            openvdb::points::dropAttribute(g.tree(), "visibility");
+            openvdb::points::appendAttribute(g.tree(), "visibility", openvdb::points::TypedAttributeArray<float>::attributeType(),
+                                             /*stride=*/64);
+        });
+        for (const auto& [file, expect] : {std::pair<std::string, std::string>{"visible_v2.vdb", "metadata visibility_format is \"probeplace/visibility@2\""},
+                                           {"visible_stride.vdb", "attribute \"visibility\" has stride 64, expected 128"}}) {
+            try {
+                read_probe_set_vdb(temp(file));
+                ADD_FAILURE() << file;
+            } catch (const InputError& e) {
+                EXPECT_NE(std::string(e.what()).find(expect), std::string::npos) << e.what();
+                EXPECT_NE(std::string(e.what()).find(file), std::string::npos) << e.what();
+            }
+        }
     }
 }

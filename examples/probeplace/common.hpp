@@ -207,6 +207,7 @@ struct RunOptions {
     double surface_distance = 0.0;      // 0: a quarter of the spacing
     bool offset_probes = false;         // move probes that are too close instead of dropping them
     std::string surface_layer = "auto"; // auto (on unless --placement user) | on | off: probes in front of every surface
+    std::string visibility = "off";     // on | off: bake visibility and weight interpolation by it (Delaunay only)
     bool virtual_offset = false;        // move probes found inside geometry (bake validity)
     std::string ep_source = "free";     // free | walkable
     std::string walkable_band;          // "lo,hi" above floors; default 0.1 and 0.6 of the volume height

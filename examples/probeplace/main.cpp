@@ -37,6 +37,9 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds, pp::
     q.source = o.input;
     q.metric = metric_settings(o);
     q.connectivity = pp::ConnectivityChoice::parse(o.connectivity, "--connectivity");
+    // A set baked with visibility (probes@1 "visibility") is simplified as it will be shown:
+    // with visibility-weighted Delaunay interpolation.
+    q.connectivity.visibility = !in.visibility.empty() && q.connectivity.neighbours == 0;
     q.strategy = o.strategy == "exhaustive" ? pp::Strategy::exhaustive : pp::Strategy::queue;
     q.settings.target_count = o.target_count;
     q.settings.target_fraction = o.target_fraction;
@@ -354,6 +357,10 @@ int main(int argc, char** argv) {
     run_cmd->add_option("--surface-layer", r.surface_layer,
                         "auto, on or off: add probes at the surface distance in front of every surface, on both faces of "
                         "thin walls, so that interpolation leaks no light through them (auto: on unless --placement user)")
+        ->capture_default_str();
+    run_cmd->add_option("--visibility", r.visibility,
+                        "on or off: bake each probe's visibility (octahedral depth moments, probes@1 \"visibility\") and "
+                        "weight the interpolation by it, in the simplifier and the outputs (Delaunay only)")
         ->capture_default_str();
     run_cmd->add_flag("--virtual-offset", r.virtual_offset, "move probes found inside geometry out through the back faces");
     run_cmd->add_option("--ep-source", r.ep_source, "where EPs go: free or walkable")->capture_default_str();

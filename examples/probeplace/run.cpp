@@ -129,8 +129,9 @@ std::string draw_slices(const Setup& s, const std::vector<std::uint32_t>& all, c
     std::vector<glm::vec3> points;
     for (int j = 0; j < nz; ++j)
         for (int i = 0; i < nx; ++i) points.push_back({b.min.x + (i + 0.5f) * step, y, b.min.z + (j + 0.5f) * step});
-    const auto dense = pp::interpolate_subset<E, C>(s.dense.positions, all, probes, points, lattice, neighbours);
-    const auto simple = pp::interpolate_subset<E, C>(s.dense.positions, kept, probes, points, lattice, neighbours);
+    const std::vector<float>* visibility = s.dense.visibility.empty() ? nullptr : &s.dense.visibility;
+    const auto dense = pp::interpolate_subset<E, C>(s.dense.positions, all, probes, points, lattice, neighbours, visibility);
+    const auto simple = pp::interpolate_subset<E, C>(s.dense.positions, kept, probes, points, lattice, neighbours, visibility);
     pp::Metric<E> metric(ms);
     metric.set_reference(dense.data(), dense.size());
     std::vector<double> error(points.size());
@@ -206,7 +207,7 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     pp::SimplifyRequest q;
     q.source = "the dense set";
     q.metric = run_metric(o);
-    q.connectivity = pp::ConnectivityChoice::parse(o.connectivity, "--connectivity");
+    q.connectivity = connectivity_choice(o);
     q.settings.target_count = o.target_count;
     q.settings.target_fraction = o.target_fraction;
     q.settings.tolerance_percent = o.tolerance;
@@ -253,8 +254,11 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     std::vector<std::uint32_t> all(n);
     for (std::uint32_t i = 0; i < n; ++i) all[i] = i;
     const int neighbours = q.connectivity.neighbours;
-    const auto dense_at_validation = pp::interpolate_subset<E, C>(s.dense.positions, all, probes, s.validation, r.lattice, neighbours);
-    const auto kept_at_validation = pp::interpolate_subset<E, C>(s.dense.positions, kept, probes, s.validation, r.lattice, neighbours);
+    const std::vector<float>* visibility = s.dense.visibility.empty() ? nullptr : &s.dense.visibility;
+    const auto dense_at_validation =
+        pp::interpolate_subset<E, C>(s.dense.positions, all, probes, s.validation, r.lattice, neighbours, visibility);
+    const auto kept_at_validation =
+        pp::interpolate_subset<E, C>(s.dense.positions, kept, probes, s.validation, r.lattice, neighbours, visibility);
     const auto truth = pp::coefficient_rows<E>(s.validation_truth);
     const pp::ErrorFigures kept_truth = pp::error_figures<E>(ms, kept_at_validation, truth);
     const pp::ErrorFigures dense_truth = pp::error_figures<E>(ms, dense_at_validation, truth);
@@ -381,7 +385,7 @@ int pipeline(const RunOptions& o) {
     return pp::with_encoding(o.encoding, [&](auto encoding) {
         using E = typename decltype(encoding)::type;
         bake_setup<E>(o, s, stages);
-        return pp::with_connectivity(pp::ConnectivityChoice::parse(o.connectivity, "--connectivity"), [&](auto connectivity) {
+        return pp::with_connectivity(connectivity_choice(o), [&](auto connectivity) {
             return finish<E, typename decltype(connectivity)::type>(o, s, stages, files);
         });
     });

@@ -55,6 +55,18 @@ private:
     std::chrono::steady_clock::time_point start_, last_{};
 };
 
+/// --connectivity, with --visibility: visibility weighting needs the Delaunay connectivity.
+inline pp::ConnectivityChoice connectivity_choice(const RunOptions& o) {
+    pp::ConnectivityChoice c = pp::ConnectivityChoice::parse(o.connectivity, "--connectivity");
+    if (o.visibility != "on" && o.visibility != "off")
+        throw pp::InputError("--visibility: unknown value \"" + o.visibility + "\" (expected on or off)");
+    c.visibility = o.visibility == "on";
+    if (c.visibility && c.neighbours != 0)
+        throw pp::InputError("--visibility on needs --connectivity delaunay (the weighting reweights a tetrahedron's four "
+                             "probes), got --connectivity " + o.connectivity);
+    return c;
+}
+
 inline pp::MetricSettings run_metric(const RunOptions& o) {
     Options m;
     m.criterion = o.criterion;
@@ -205,7 +217,7 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
                              " (it is for --ep-source walkable)");
     if (!o.walkable_band.empty()) walkable_band(o);
     run_metric(o);  // checks --criterion early
-    neighbours_of(o.connectivity);  // and --connectivity, before hours of baking
+    connectivity_choice(o);  // and --connectivity with --visibility, before hours of baking
     // The output folder must exist (or be creatable) and be writable before hours of baking.
     ::mkdir(o.out.c_str(), 0777);
     {
@@ -399,8 +411,12 @@ std::vector<float> ground_truth_at(const RunOptions& o, const Setup& s, const st
     return out;
 }
 
-/// Bakes the dense probes (dropping those the validity test finds inside geometry) and the ground
-/// truth at the validation EPs.
+/// Rays per probe for --visibility on (bake_visibility): 8 x 8 texels of about 16 rays each
+/// through their lobes.
+inline constexpr int kVisibilityRays = 2048;
+
+/// Bakes the dense probes (dropping those the validity test finds inside geometry), their
+/// visibility with --visibility on, and the ground truth at the validation EPs.
 template <class E>
 void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
     const std::vector<glm::vec3> dense = s.placed;
@@ -432,6 +448,16 @@ void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
         throw pp::InputError(s.source + ": only " + std::to_string(s.dense.positions.size()) +
                              " valid probes are left after the bake's validity test (probes that see back faces are inside "
                              "geometry); check the probe volumes and the faces' orientation, or reduce --spacing");
+    double visibility_seconds = 0.0, visibility_distance = 0.0;
+    if (o.visibility == "on") {
+        // The farthest a probe's interpolation reaches: the probe volumes' diagonal.
+        pp::Box span{s.volumes[0].min, s.volumes[0].max};
+        for (const auto& b : s.volumes) span = pp::Box{glm::min(span.min, b.min), glm::max(span.max, b.max)};
+        visibility_distance = glm::length(glm::dvec3(span.extent()));
+        stages.begin("visibility of " + std::to_string(s.dense.positions.size()) + " probes");
+        s.dense.visibility = pp::bake_visibility(tracer, s.dense.positions, kVisibilityRays, visibility_distance, o.seed, o.threads);
+        visibility_seconds = stages.end();
+    }
     stages.begin("ground truth at " + std::to_string(s.validation.size()) + " validation EPs");
     s.validation_truth = ground_truth_at<E>(o, s, s.validation, stages);
     const double truth_seconds = stages.end();
@@ -440,7 +466,11 @@ void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
               {"ground_truth_seconds", truth_seconds}, {"rays", baked.rays},
               {"mean_noise", noise / std::max<std::size_t>(1, s.dense.positions.size())},
               {"dropped_invalid", invalid}, {"virtual_offsets", offset},
-              {"validity_threshold", settings.validity_threshold}};
+              {"validity_threshold", settings.validity_threshold},
+              {"visibility", o.visibility == "on" ? json{{"format", pp::kVisibilityFormat}, {"rays", kVisibilityRays},
+                                                         {"max_distance", visibility_distance},
+                                                         {"seconds", visibility_seconds}}
+                                                   : json(nullptr)}};
 }
 
 /// The training EPs, placed after the bake over the dense set's stars (ep_coverage.hpp).
@@ -459,7 +489,7 @@ void place_evaluation_points(const RunOptions& o, Setup& s, StageReporter& stage
     const double voxels = double(s.occupancy->activeVoxelCount());
     const std::size_t sample_count = static_cast<std::size_t>(std::min({voxels, 8.0 * n, 1e-3 * budget.memory_bytes}));
     s.samples = pp::scatter_stratified(*s.occupancy, sample_count, o.seed ^ 0x5A3B1E5D00000000ull);
-    pp::StarCoverage<C> stars(s.dense.positions, s.samples, pp::ConnectivityChoice::parse(o.connectivity, "--connectivity"));
+    pp::StarCoverage<C> stars(s.dense.positions, s.samples, connectivity_choice(o));
     const std::size_t given = fixed_eps(o), cap = ep_memory_cap(budget, n, row);
     const std::size_t wanted = given ? given
                                      : std::max<std::size_t>(1000, static_cast<std::size_t>(std::ceil(o.eps_per_probe * double(stars.meeting()))));

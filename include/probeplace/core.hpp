@@ -11,6 +11,8 @@
 #include "probeplace/core/predicates.hpp"
 #include "probeplace/core/delaunay.hpp"
 #include "probeplace/core/delaunay_connectivity.hpp"
+#include "probeplace/core/visibility.hpp"
+#include "probeplace/core/visible_delaunay.hpp"
 #include "probeplace/core/parallel.hpp"
 #include "probeplace/core/simplifier.hpp"
 #include "probeplace/core/synthetic.hpp"

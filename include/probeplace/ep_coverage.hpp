@@ -190,9 +190,11 @@ std::vector<double> point_errors(const ProbeSet& dense, const std::vector<std::u
     const auto probes = coefficient_rows<E>(dense.coefficients);
     std::vector<std::uint32_t> all(dense.positions.size());
     for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
-    const auto truth = reference.empty() ? interpolate_subset<E, C>(dense.positions, all, probes, points, lattice, neighbours)
-                                         : coefficient_rows<E>(reference);
-    const auto values = interpolate_subset<E, C>(dense.positions, kept, probes, points, lattice, neighbours);
+    const std::vector<float>* visibility = dense.visibility.empty() ? nullptr : &dense.visibility;
+    const auto truth = reference.empty()
+                           ? interpolate_subset<E, C>(dense.positions, all, probes, points, lattice, neighbours, visibility)
+                           : coefficient_rows<E>(reference);
+    const auto values = interpolate_subset<E, C>(dense.positions, kept, probes, points, lattice, neighbours, visibility);
     Metric<E> metric(ms);
     metric.set_reference(truth.data(), truth.size());
     std::vector<double> out(values.size());

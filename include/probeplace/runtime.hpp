@@ -2,8 +2,15 @@
 /// @brief What an engine includes at run time: a probe volume exported by probeplace
 /// (positions, tetrahedra, coefficients), looked up by walking the tetrahedra from the previous
 /// query's tetrahedron (temporal coherence, as in Unity; Cupisz 2012). Needs GLM, the standard
-/// library and probeplace/core/geometry.hpp (standard library only; the nearest-point rule the
-/// library itself uses): an engine copies these two headers.
+/// library, probeplace/core/geometry.hpp (standard library only; the nearest-point rule the
+/// library itself uses) and probeplace/core/visibility.hpp (GLM: the optional visibility
+/// weighting): an engine copies these three headers.
+///
+/// - With set_visibility (the probes' probeplace/visibility@1 data from probes@1), sample and
+///   visible_weights reweight the four barycentric weights by each probe's Chebyshev visibility
+///   towards the point and renormalise (core/visibility.hpp): light does not leak through a
+///   wall from probes that cannot see the point. The same weighting as the library's
+///   VisibleDelaunayConnectivity, so a set simplified with it is judged as it is shown.
 ///
 /// - Construction builds face adjacency once (allocates). Queries never allocate and are
 ///   thread-safe for concurrent const use; each caller keeps its own hint.
@@ -32,6 +39,7 @@
 #include <glm/geometric.hpp>
 
 #include "probeplace/core/geometry.hpp"
+#include "probeplace/core/visibility.hpp"
 
 namespace probeplace {
 namespace runtime {
@@ -122,9 +130,27 @@ public:
         return clamp(p, hint);
     }
 
-    /// Interpolated coefficients at p into out[floats_per_probe()].
+    /// Visibility data for every probe (kVisibilityFloats each, probes@1's "visibility"); an
+    /// empty vector turns the weighting off. Throws std::invalid_argument on a wrong size.
+    void set_visibility(std::vector<float> moments) {
+        if (!moments.empty() && moments.size() != positions_.size() * kVisibilityFloats)
+            throw std::invalid_argument("ProbeVolume: visibility needs " + std::to_string(kVisibilityFloats) +
+                                        " floats per probe");
+        visibility_ = std::move(moments);
+    }
+    bool has_visibility() const { return !visibility_.empty(); }
+
+    /// locate's weights, reweighted by visibility when set (else the same).
+    Weights visible_weights(const glm::vec3& p, std::uint32_t& hint) const {
+        Weights w = locate(p, hint);
+        if (!visibility_.empty())
+            weight_by_visibility(positions_.data(), visibility_.data(), w.probes, w.weights, 4, glm::dvec3(p));
+        return w;
+    }
+
+    /// Interpolated coefficients at p into out[floats_per_probe()] (visibility-weighted when set).
     void sample(const glm::vec3& p, std::uint32_t& hint, float* out) const {
-        const Weights w = locate(p, hint);
+        const Weights w = visible_weights(p, hint);
         for (std::size_t k = 0; k < stride_; ++k) out[k] = 0.0f;
         for (int j = 0; j < 4; ++j) {
             if (w.weights[j] == 0.0f) continue;
@@ -204,6 +230,7 @@ private:
         return detail::closest_on_triangle(da, db, dc, dp, w);
     }
 
+    std::vector<float> visibility_;
     std::vector<glm::vec3> positions_;
     std::vector<std::array<std::uint32_t, 4>> tets_;
     std::vector<std::array<std::uint32_t, 4>> neighbors_;

@@ -33,6 +33,8 @@
 #include "probeplace/core/metric.hpp"
 #include "probeplace/core/probe_set.hpp"
 #include "probeplace/core/simplifier.hpp"
+#include "probeplace/core/visibility.hpp"
+#include "probeplace/core/visible_delaunay.hpp"
 #include "probeplace/knn/knearest_connectivity.hpp"
 
 namespace probeplace {
@@ -42,6 +44,9 @@ namespace probeplace {
 struct ConnectivityChoice {
     static constexpr int kMaxNeighbours = 8;
     int neighbours = 0;  ///< 0: Delaunay; 1..kMaxNeighbours: k-nearest with this k
+    /// Delaunay weights reweighted by the probes' visibility (VisibleDelaunayConnectivity; the
+    /// set must hold visibility data). Not with k-nearest.
+    bool visibility = false;
 
     /// "delaunay" or "knn:K" (K in 1..kMaxNeighbours). `option` names the setting in the error.
     static ConnectivityChoice parse(const std::string& text, const std::string& option = "connectivity") {
@@ -55,7 +60,9 @@ struct ConnectivityChoice {
         throw InputError(option + ": expected delaunay or knn:K with K in 1.." + std::to_string(kMaxNeighbours) +
                          ", got \"" + text + "\"");
     }
-    std::string name() const { return neighbours == 0 ? "delaunay" : "knn:" + std::to_string(neighbours); }
+    std::string name() const {
+        return neighbours == 0 ? (visibility ? "delaunay+visibility" : "delaunay") : "knn:" + std::to_string(neighbours);
+    }
 };
 
 /// The k-nearest connectivity of run-time choices: one class for every k up to the bound (a
@@ -71,6 +78,9 @@ struct ConnectivityTag {
 /// Calls f(ConnectivityTag<C>{}) with the connectivity type of `choice`.
 template <class F>
 decltype(auto) with_connectivity(const ConnectivityChoice& choice, F&& f) {
+    if (choice.visibility && choice.neighbours != 0)
+        throw InputError("visibility-weighted interpolation needs the Delaunay connectivity, not " + choice.name());
+    if (choice.visibility) return f(ConnectivityTag<VisibleDelaunayConnectivity>{});
     if (choice.neighbours == 0) return f(ConnectivityTag<DelaunayConnectivity>{});
     return f(ConnectivityTag<RunTimeKNearest>{});
 }
@@ -81,6 +91,12 @@ struct has_lattice : std::false_type {};
 template <class C>
 struct has_lattice<C, std::void_t<decltype(double{std::declval<const C&>().lattice()})>> : std::true_type {};
 template <class C, class = void>
+struct has_set_visibility : std::false_type {};
+template <class C>
+struct has_set_visibility<C, std::void_t<decltype(std::declval<C&>().set_visibility(std::vector<glm::vec3>{},
+                                                                                      std::vector<float>{}))>>
+    : std::true_type {};
+template <class C, class = void>
 struct has_neighbour_count : std::false_type {};
 template <class C>
 struct has_neighbour_count<C, std::void_t<decltype(std::declval<C&>().set_neighbour_count(1))>> : std::true_type {};
@@ -89,13 +105,17 @@ struct has_neighbour_count<C, std::void_t<decltype(std::declval<C&>().set_neighb
 /// Builds connectivity C over the probes `ids` (ascending; local index i is probe ids[i]) of
 /// `positions`, with `points` attached. A Delaunay build snaps to `lattice` (0: chosen from
 /// the probes; pass the dense build's lattice() to later builds over subsets, so that they
-/// snap the same points to the same place). A k-nearest build uses `neighbours`.
+/// snap the same points to the same place). A k-nearest build uses `neighbours`. A connectivity
+/// that weights by visibility (VisibleDelaunayConnectivity) gets the rows of `visibility`
+/// (kVisibilityFloats per probe of `positions`) of its probes; without them it gets none and
+/// interpolates with plain barycentric weights (enough for topology: stars and cells).
 template <class C>
 struct ConnectivityBuilder {
     const std::vector<glm::vec3>* positions = nullptr;
     const std::vector<glm::vec3>* points = nullptr;
     double lattice = 0.0;
     int neighbours = 0;
+    const std::vector<float>* visibility = nullptr;
 
     void operator()(const std::vector<std::uint32_t>& ids, C& out) const {
         std::vector<glm::vec3> q;
@@ -113,6 +133,19 @@ struct ConnectivityBuilder {
             out.build(q.data(), q.size());
         }
         out.attach_points(points->data(), points->size());
+        if constexpr (detail::has_set_visibility<C>::value) {
+            if (!visibility) return;  // topology only (stars, cells): plain barycentric weights
+            if (visibility->size() != positions->size() * kVisibilityFloats)
+                throw InputError(std::string(C::kName) + ": " + std::to_string(visibility->size()) + " visibility floats for " +
+                                 std::to_string(positions->size()) + " probes (expected " + std::to_string(kVisibilityFloats) +
+                                 " each)");
+            std::vector<float> rows;
+            rows.reserve(ids.size() * kVisibilityFloats);
+            for (const auto i : ids)
+                rows.insert(rows.end(), visibility->begin() + static_cast<std::ptrdiff_t>(i * kVisibilityFloats),
+                            visibility->begin() + static_cast<std::ptrdiff_t>((i + 1) * kVisibilityFloats));
+            out.set_visibility(std::move(q), std::move(rows));
+        }
     }
     /// Keeps the lattice of a build for the next ones.
     void keep_lattice_of(const C& built) {
@@ -122,15 +155,15 @@ struct ConnectivityBuilder {
 };
 
 /// Coefficients of encoding E interpolated at `points` from the probes `ids` of a set (see
-/// ConnectivityBuilder for lattice and neighbours). probes: coefficients of every probe.
+/// ConnectivityBuilder for lattice, neighbours and visibility). probes: coefficients of every probe.
 template <class E, class C>
 std::vector<typename E::Coefficients> interpolate_subset(const std::vector<glm::vec3>& positions,
                                                          const std::vector<std::uint32_t>& ids,
                                                          const std::vector<typename E::Coefficients>& probes,
                                                          const std::vector<glm::vec3>& points, double lattice,
-                                                         int neighbours) {
+                                                         int neighbours, const std::vector<float>* visibility = nullptr) {
     C connectivity;
-    ConnectivityBuilder<C>{&positions, &points, lattice, neighbours}(ids, connectivity);
+    ConnectivityBuilder<C>{&positions, &points, lattice, neighbours, visibility}(ids, connectivity);
     std::vector<typename E::Coefficients> local(ids.size());
     for (std::size_t i = 0; i < ids.size(); ++i) local[i] = probes[ids[i]];
     return interpolate_points<E>(connectivity, local.data());
@@ -227,7 +260,12 @@ SimplifyResult simplify_probe_set(const ProbeSet& in, const SimplifyRequest& req
     std::vector<glm::vec3> points(ep_order.size());
     for (std::size_t i = 0; i < ep_order.size(); ++i) points[i] = in.evaluation_points[ep_order[i]];
 
-    ConnectivityBuilder<C> builder{&in.positions, &points, 0.0, request.connectivity.neighbours};
+    if constexpr (detail::has_set_visibility<C>::value)
+        if (in.visibility.size() != n * kVisibilityFloats)
+            throw InputError(request.source + ": /visibility: " + std::string(C::kName) + " needs " +
+                             std::to_string(kVisibilityFloats) + " floats per probe (" + std::to_string(n) + " probes), got " +
+                             std::to_string(in.visibility.size()));
+    ConnectivityBuilder<C> builder{&in.positions, &points, 0.0, request.connectivity.neighbours, &in.visibility};
     std::vector<std::uint32_t> all(n);
     for (std::uint32_t i = 0; i < n; ++i) all[i] = i;
     C connectivity;
@@ -257,7 +295,8 @@ SimplifyResult simplify_probe_set(const ProbeSet& in, const SimplifyRequest& req
         std::vector<Coefficients> values;
         if (v.reference.empty()) {
             try {
-                values = interpolate_subset<E, C>(in.positions, all, probes, v.points, builder.lattice, builder.neighbours);
+                values = interpolate_subset<E, C>(in.positions, all, probes, v.points, builder.lattice, builder.neighbours,
+                                                  builder.visibility);
             } catch (const InputError& e) {
                 throw InputError(v.source + ": /points: " + e.what());
             }
@@ -293,7 +332,7 @@ SimplifyResult simplify_probe_set(const ProbeSet& in, const SimplifyRequest& req
     result.error_percent = global_error<E>(final_connectivity, kept_probes.data(), metric);
     if (validation_metric) {
         const auto values = interpolate_subset<E, C>(in.positions, kept, probes, request.validation->points,
-                                                     builder.lattice, builder.neighbours);
+                                                     builder.lattice, builder.neighbours, builder.visibility);
         CompensatedSum sum;
         for (std::size_t i = 0; i < values.size(); ++i) sum.add(validation_metric->point_error(i, values[i]));
         result.validation_error_percent = validation_metric->to_percent(sum.value());
@@ -313,6 +352,9 @@ SimplifyResult simplify_probe_set(const ProbeSet& in, const SimplifyRequest& req
                                 in.coefficients.begin() + (p + 1) * in.row());
         out.source_indices.push_back(in.source_indices.empty() ? p : in.source_indices[p]);
         if (!in.noise.empty()) out.noise.push_back(in.noise[p]);
+        if (!in.visibility.empty())
+            out.visibility.insert(out.visibility.end(), in.visibility.begin() + static_cast<std::ptrdiff_t>(p * kVisibilityFloats),
+                                  in.visibility.begin() + static_cast<std::ptrdiff_t>((p + 1) * kVisibilityFloats));
     }
     for (const auto p : in.pinned)
         if (new_index[p] != kNone) out.pinned.push_back(new_index[p]);

@@ -27,6 +27,7 @@
 #include "probeplace/bake/path_tracer.hpp"
 #include "probeplace/core/encodings.hpp"
 #include "probeplace/core/error.hpp"
+#include "probeplace/core/visibility.hpp"
 
 namespace probeplace {
 
@@ -283,6 +284,42 @@ inline std::vector<float> point_validity(const PathTracer& tracer, const std::ve
         }
     };
     const auto run = [&] { tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 64), body); };
+    if (threads > 0) {
+        tbb::task_arena arena(static_cast<int>(threads));
+        arena.execute(run);
+    } else {
+        run();
+    }
+    return out;
+}
+
+/// Per-probe visibility (core/visibility.hpp, probeplace/visibility@1): `rays` first-hit
+/// distances per point along R2 directions with a per-point rotation, each capped at
+/// `max_distance` (a miss counts as max_distance), accumulated into the point's 8 x 8 octahedral
+/// map of distance moments. kVisibilityFloats floats per point, in the points' order.
+/// Deterministic (keyed by seed and point index) for any thread count.
+inline std::vector<float> bake_visibility(const PathTracer& tracer, const std::vector<glm::vec3>& points, int rays,
+                                          double max_distance, std::uint64_t seed, unsigned threads = 0) {
+    if (rays < 64) throw InputError("visibility: at least 64 rays per probe, got " + std::to_string(rays));
+    if (!(max_distance > 0.0) || !std::isfinite(max_distance))
+        throw InputError("visibility: the maximum distance must be a positive number, got " + std::to_string(max_distance));
+    std::vector<float> out(points.size() * kVisibilityFloats, 0.0f);
+    const auto body = [&](const tbb::blocked_range<std::size_t>& range) {
+        TraceContext context;
+        for (std::size_t i = range.begin(); i != range.end(); ++i) {
+            RandomStream shift_rng(seed, i, 0x715B1700ull);
+            double shift[2] = {shift_rng.uniform(), shift_rng.uniform()}, u[2];
+            VisibilityAccumulator map;
+            for (int r = 0; r < rays; ++r) {
+                detail::direction_sequence().point(static_cast<std::uint64_t>(r), shift, u);
+                const glm::dvec3 w = uniform_sphere({u[0], u[1]});
+                const PathTracer::Hit h = tracer.intersect(glm::dvec3(points[i]), w, context);
+                map.add(w, h.hit ? std::min(h.t, max_distance) : max_distance);
+            }
+            map.finish(out.data() + i * kVisibilityFloats, max_distance);
+        }
+    };
+    const auto run = [&] { tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 16), body); };
     if (threads > 0) {
         tbb::task_arena arena(static_cast<int>(threads));
         arena.execute(run);

@@ -55,6 +55,9 @@ struct ProbeSet {
     std::vector<std::uint32_t> source_indices;
     std::vector<float> noise;             ///< empty, or per probe: the bake's relative noise estimate
     std::vector<std::uint32_t> invalid;   ///< probes the bake's validity test found inside geometry
+    /// empty, or per probe kVisibilityFloats floats: the first-hit distance moments of
+    /// probeplace/visibility@1 (core/visibility.hpp), for visibility-aware interpolation
+    std::vector<float> visibility;
 
     int count() const { return coefficient_count(encoding); }
     std::size_t row() const { return static_cast<std::size_t>(3 * count()); }

@@ -13,7 +13,9 @@
 ///   "tetrahedra": [[a,b,c,d], ...],         // optional (written for Delaunay output)
 ///   "source_indices": [i, ...],             // optional (written on output)
 ///   "noise": [x, ...],                      // optional: per probe, the bake's relative noise
-///   "invalid": [i, ...] }                   // optional: probes found inside geometry by the bake
+///   "invalid": [i, ...],                    // optional: probes found inside geometry by the bake
+///   "visibility": {"format": "probeplace/visibility@1", "texels": 8,
+///                  "moments": [[...], ...]} }  // optional: N rows of 128 (core/visibility.hpp)
 /// ```
 /// Numbers are written as the exact double of each float, so reading gives back bit-identical
 /// floats. Errors name the file and the JSON path (RFC 6901 pointer) of the offending value.
@@ -38,6 +40,7 @@
 
 #include "probeplace/core/error.hpp"
 #include "probeplace/core/probe_set.hpp"
+#include "probeplace/core/visibility.hpp"
 #include "probeplace/io/output_files.hpp"
 
 namespace probeplace {
@@ -228,7 +231,7 @@ inline ProbeSet parse_probe_set(const std::string& text, const std::string& file
     detail::JsonReader r{file};
     nlohmann::json j = r.parse(text);
     r.only_keys(j, "", {"format", "encoding", "positions", "coefficients", "pinned", "evaluation_points",
-                        "reference", "tetrahedra", "source_indices", "noise", "invalid"});
+                        "reference", "tetrahedra", "source_indices", "noise", "invalid", "visibility"});
     if (!j.contains("format") || j["format"] != kProbeSetFormat)
         r.fail("/format", std::string("expected \"") + kProbeSetFormat + "\", got " +
                               (j.contains("format") ? r.show(j["format"]) : std::string("nothing")));
@@ -297,6 +300,36 @@ inline ProbeSet parse_probe_set(const std::string& text, const std::string& file
         for (std::size_t i = 0; i < j["invalid"].size(); ++i)
             s.invalid.push_back(r.index(j["invalid"][i], "/invalid/" + std::to_string(i), s.positions.size(), "probe"));
     }
+    if (j.contains("visibility")) {
+        const nlohmann::json& v = j["visibility"];
+        if (!v.is_object()) r.fail("/visibility", "expected an object, got " + r.show(v));
+        r.only_keys(v, "/visibility", {"format", "texels", "moments"});
+        if (!v.contains("format") || v["format"] != kVisibilityFormat)
+            r.fail("/visibility/format", std::string("expected \"") + kVisibilityFormat + "\", got " +
+                                             (v.contains("format") ? r.show(v["format"]) : std::string("nothing")));
+        if (!v.contains("texels") || v["texels"] != kVisibilityTexels)
+            r.fail("/visibility/texels", "expected " + std::to_string(kVisibilityTexels) + ", got " +
+                                             (v.contains("texels") ? r.show(v["texels"]) : std::string("nothing")));
+        if (!v.contains("moments")) r.fail("/visibility/moments", "missing");
+        const nlohmann::json& m = v["moments"];
+        r.array(m, "/visibility/moments");
+        if (m.size() != s.positions.size())
+            r.fail("/visibility/moments", "has " + std::to_string(m.size()) + " rows but there are " +
+                                              std::to_string(s.positions.size()) + " positions");
+        s.visibility.reserve(m.size() * kVisibilityFloats);
+        for (std::size_t i = 0; i < m.size(); ++i) {
+            const std::string p = "/visibility/moments/" + std::to_string(i);
+            r.array(m[i], p);
+            if (m[i].size() != kVisibilityFloats)
+                r.fail(p, "has " + std::to_string(m[i].size()) + " values, expected " + std::to_string(kVisibilityFloats) +
+                              " (mean and mean square per texel)");
+            for (std::size_t k = 0; k < kVisibilityFloats; ++k) {
+                const double x = r.number(m[i][k], p + "/" + std::to_string(k));
+                if (x < 0.0) r.fail(p + "/" + std::to_string(k), "a distance moment must not be negative, got " + r.show(m[i][k]));
+                s.visibility.push_back(static_cast<float>(x));
+            }
+        }
+    }
     return s;
 }
 
@@ -320,6 +353,9 @@ inline nlohmann::json probe_set_json(const ProbeSet& s) {
         j["noise"] = std::move(a);
     }
     if (!s.invalid.empty()) j["invalid"] = s.invalid;
+    if (!s.visibility.empty())
+        j["visibility"] = {{"format", kVisibilityFormat}, {"texels", kVisibilityTexels},
+                           {"moments", detail::rows_json(s.visibility, kVisibilityFloats)}};
     return j;
 }
 

@@ -13,7 +13,9 @@
 ///     pinned (int32) 1 for pinned probes,
 ///     source_index (int32, optional) index in the dense input,
 ///     valid (int32) 0 for probes the bake found inside geometry, else 1,
-///     noise (float, optional) the bake's relative noise estimate.
+///     noise (float, optional) the bake's relative noise estimate,
+///     visibility (float, stride 128, optional) probeplace/visibility@1 distance moments, with
+///       grid metadata `visibility_format` = "probeplace/visibility@1" (core/visibility.hpp).
 /// - grid "evaluation_points" (optional): one point per EP with P, index, position and, when
 ///   the set has a reference, reference (float, stride 3*count).
 /// Tetrahedra are not stored: they are a function of the positions (see delaunay.hpp) and the
@@ -30,6 +32,7 @@
 
 #include "probeplace/core/error.hpp"
 #include "probeplace/core/probe_set.hpp"
+#include "probeplace/core/visibility.hpp"
 #include "probeplace/io/output_files.hpp"
 #include "probeplace/io/sandbox.hpp"
 #include "probeplace/vdb/compiled.hpp"
@@ -258,6 +261,13 @@ PROBEPLACE_VDB_INLINE void write_probe_set_vdb(const std::string& path, const Pr
         for (const auto p : s.invalid) valid[p] = 0;
         vdb_detail::add_attribute(*probes, *index, "valid", valid);
         if (!s.noise.empty()) vdb_detail::add_attribute(*probes, *index, "noise", s.noise);
+        if (!s.visibility.empty()) {
+            if (s.visibility.size() != s.positions.size() * kVisibilityFloats)
+                throw InputError(path + ": visibility holds " + std::to_string(s.visibility.size()) + " floats for " +
+                                 std::to_string(s.positions.size()) + " probes");
+            vdb_detail::add_attribute(*probes, *index, "visibility", s.visibility, static_cast<openvdb::Index>(kVisibilityFloats));
+            probes->insertMeta("visibility_format", openvdb::StringMetadata(kVisibilityFormat));
+        }
     }
     probes->insertMeta("probeplace_format", openvdb::StringMetadata(kProbeSetFormat));
     probes->insertMeta("encoding", openvdb::StringMetadata(s.encoding));
@@ -315,6 +325,7 @@ PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path, const
         vdb_detail::check_finite(path, "probes", s.positions);
         vdb_detail::check_finite(path, "probes", "coefficients", s.coefficients, row);
         vdb_detail::check_finite(path, "probes", "noise", s.noise, 1);
+        vdb_detail::check_finite(path, "probes", "visibility", s.visibility, kVisibilityFloats);
         vdb_detail::check_finite(path, "evaluation_points", s.evaluation_points);
         vdb_detail::check_finite(path, "evaluation_points", "reference", s.reference, row);
         detail::ByteWriter out;
@@ -327,6 +338,7 @@ PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path, const
         out.values(s.source_indices);
         out.values(s.noise);
         out.values(s.invalid);
+        out.values(s.visibility);
         return out.take();
     });
     detail::ByteReader in(bytes);
@@ -340,6 +352,7 @@ PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path, const
     s.source_indices = in.values<std::uint32_t>();
     s.noise = in.values<float>();
     s.invalid = in.values<std::uint32_t>();
+    s.visibility = in.values<float>();
     return s;
 }
 
@@ -378,11 +391,20 @@ inline ProbeSet read_probe_set(const std::string& path) {
         r.require("valid", "int32", 1);
         const bool has_noise = r.has("noise");
         if (has_noise) r.require("noise", "float", 1);
+        const bool has_visibility = r.has("visibility");
+        if (has_visibility) {
+            const std::string version = vdb_detail::string_meta(*probes, "visibility_format");
+            if (version != kVisibilityFormat)
+                throw InputError(path + ": grid \"probes\": metadata visibility_format is \"" + version + "\", expected \"" +
+                                 kVisibilityFormat + "\"");
+            r.require("visibility", "float", static_cast<openvdb::Index>(kVisibilityFloats));
+        }
         const std::size_t n = static_cast<std::size_t>(openvdb::points::pointCount(probes->tree()));
         s.positions.resize(n);
         s.coefficients.resize(n * stride);
         std::vector<std::int32_t> pinned(n, 0), source(n, 0), valid(n, 1);
         if (has_noise) s.noise.resize(n);
+        if (has_visibility) s.visibility.resize(n * kVisibilityFloats);
         r.for_each(n, [&](std::size_t i, const openvdb::points::PointDataTree::LeafNodeType& leaf, openvdb::Index offset) {
             openvdb::points::AttributeHandle<openvdb::Vec3f> pos(leaf.constAttributeArray("position"));
             openvdb::points::AttributeHandle<float> coeff(leaf.constAttributeArray("coefficients"));
@@ -394,6 +416,10 @@ inline ProbeSet read_probe_set(const std::string& path) {
             if (has_source) source[i] = openvdb::points::AttributeHandle<std::int32_t>(leaf.constAttributeArray("source_index")).get(offset);
             valid[i] = openvdb::points::AttributeHandle<std::int32_t>(leaf.constAttributeArray("valid")).get(offset);
             if (has_noise) s.noise[i] = openvdb::points::AttributeHandle<float>(leaf.constAttributeArray("noise")).get(offset);
+            if (has_visibility) {
+                openvdb::points::AttributeHandle<float> v(leaf.constAttributeArray("visibility"));
+                for (openvdb::Index k = 0; k < kVisibilityFloats; ++k) s.visibility[i * kVisibilityFloats + k] = v.get(offset, k);
+            }
         });
         for (std::uint32_t i = 0; i < n; ++i)
             if (!valid[i]) s.invalid.push_back(i);
