@@ -536,6 +536,16 @@ TEST(Run, VisibilityIsBakedWeightsTheSimplificationAndIsExported) {
     double sum = 0.0;
     for (std::size_t i = 0; i < values.size(); ++i) sum += m.point_error(i, values[i]);
     EXPECT_NEAR(m.to_percent(sum), report["error_percent"].get<double>(), 1e-3);
+    // With the ground truth as the reference, the surface layer (on by default) and visibility.
+    const Result truth = run("--builtin two-rooms --visibility on --reference ground-truth --samples 64 --validation-eps 200 "
+                             "--seed 2 --out " + d + "_truth");
+    ASSERT_EQ(truth.code, 0) << truth.err;
+    const json truth_report = json::parse(read_file(d + "_truth/report.json"));
+    EXPECT_EQ(truth_report["settings"]["reference"], "ground-truth");
+    EXPECT_GT(truth_report["placement"]["surface_layer"]["added"].get<std::size_t>(), 0u);
+    const ProbeSet truth_dense = read_probe_set_vdb(d + "_truth/dense.vdb");
+    EXPECT_EQ(truth_dense.reference.size(), truth_dense.evaluation_points.size() * truth_dense.row());
+    EXPECT_EQ(truth_dense.visibility.size(), truth_dense.positions.size() * kVisibilityFloats);
     // Options that cannot combine are refused, naming both.
     const Result knn = run("--builtin two-rooms --visibility on --connectivity knn:4 --samples 64 --out " + root() + "/visibility_knn");
     EXPECT_EQ(knn.code, 2);
