@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 #include <glm/geometric.hpp>
 
+#include "brute_force.hpp"
 #include "probeplace/bake/embree_scene.hpp"
 #include "probeplace/core/delaunay_connectivity.hpp"
 #include "probeplace/core/placement.hpp"
@@ -32,24 +33,12 @@ double distance_to_scene(const Scene& s, const glm::dvec3& q) {  // brute force 
     return best;
 }
 
-/// Distance down to the first triangle below q and whether it faces up (Moller-Trumbore on -y).
+/// Distance down to the first triangle below q and whether it faces up (brute force).
 bool first_below(const Scene& s, const glm::dvec3& q, double& gap, bool& up) {
-    gap = 1e300;
-    for (std::size_t i = 0; i < s.triangles.size(); ++i) {
-        const auto& t = s.triangles[i];
-        const glm::dvec3 a(s.vertices[t[0]]), e1 = glm::dvec3(s.vertices[t[1]]) - a, e2 = glm::dvec3(s.vertices[t[2]]) - a;
-        const glm::dvec3 d(0, -1, 0), p = glm::cross(d, e2);
-        const double det = glm::dot(e1, p);
-        if (std::fabs(det) < 1e-12) continue;
-        const glm::dvec3 o = q - a;
-        const double u = glm::dot(o, p) / det;
-        const glm::dvec3 qv = glm::cross(o, e1);
-        const double v = glm::dot(d, qv) / det, t_hit = glm::dot(e2, qv) / det;
-        if (u < 0 || v < 0 || u + v > 1 || t_hit <= 0 || t_hit >= gap) continue;
-        gap = t_hit;
-        up = glm::normalize(glm::dvec3(s.normal(i))).y > 0.7;
-    }
-    return gap < 1e300;
+    const test::RayHit h = test::first_hit(s, q, {0, -1, 0});
+    gap = h.t;
+    if (std::isfinite(h.t)) up = glm::normalize(glm::dvec3(s.normal(h.triangle))).y > 0.7;
+    return std::isfinite(h.t);
 }
 
 std::vector<PlacementBox> boxes_of(const Scene& s) {

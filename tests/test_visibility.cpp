@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 #include <glm/geometric.hpp>
 
+#include "brute_force.hpp"
 #include "probeplace/bake.hpp"
 #include "probeplace/core.hpp"
 #include "probeplace/runtime.hpp"
@@ -25,22 +26,8 @@ glm::dvec3 random_direction(std::mt19937& random) {
     return glm::normalize(glm::dvec3(n(random), n(random), n(random)));
 }
 
-/// First-hit distance from o along d over every triangle of s (Moller-Trumbore), or inf.
-double cast(const Scene& s, const glm::dvec3& o, const glm::dvec3& d) {
-    double best = INFINITY;
-    for (const auto& t : s.triangles) {
-        const glm::dvec3 a(s.vertices[t[0]]), e1 = glm::dvec3(s.vertices[t[1]]) - a, e2 = glm::dvec3(s.vertices[t[2]]) - a;
-        const glm::dvec3 p = glm::cross(d, e2);
-        const double det = glm::dot(e1, p);
-        if (std::fabs(det) < 1e-14) continue;
-        const glm::dvec3 q = o - a;
-        const double u = glm::dot(q, p) / det;
-        const glm::dvec3 qv = glm::cross(q, e1);
-        const double v = glm::dot(d, qv) / det, t_hit = glm::dot(e2, qv) / det;
-        if (u >= 0 && v >= 0 && u + v <= 1 && t_hit > 1e-9) best = std::min(best, t_hit);
-    }
-    return best;
-}
+/// First-hit distance from o along d over every triangle of s (brute force), or inf.
+double cast(const Scene& s, const glm::dvec3& o, const glm::dvec3& d) { return test::first_hit(s, o, d).t; }
 
 }  // namespace
 

@@ -53,6 +53,18 @@ struct BakeResult {
 
 namespace detail {
 
+/// Runs body over [0, n) in TBB blocks of `grain`, in an arena of `threads` (0: TBB's default).
+template <class Body>
+void parallel_blocks(std::size_t n, std::size_t grain, unsigned threads, const Body& body) {
+    const auto run = [&] { tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, grain), body); };
+    if (threads > 0) {
+        tbb::task_arena arena(static_cast<int>(threads));
+        arena.execute(run);
+    } else {
+        run();
+    }
+}
+
 /// Low-discrepancy dimensions per probe sample: the direction (2), then the probe's light sample
 /// (emitter choice and point: 3; sun disc: 2). Path vertices use the random stream: stratifying
 /// the first bounce with further R_d dimensions measured worse (1.0% vs 0.5% mean noise on the
@@ -249,13 +261,7 @@ BakeResult bake_points(const PathTracer& tracer, const std::vector<glm::vec3>& p
         }
         rays += context.rays;
     };
-    const auto run = [&] { tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 1), body); };
-    if (options.threads > 0) {
-        tbb::task_arena arena(static_cast<int>(options.threads));
-        arena.execute(run);
-    } else {
-        run();
-    }
+    detail::parallel_blocks(n, 1, options.threads, body);
     if (cancelled) throw Cancelled();
     result.rays = rays.load();
     return result;
@@ -283,13 +289,7 @@ inline std::vector<float> point_validity(const PathTracer& tracer, const std::ve
             out[i] = static_cast<float>(back) / static_cast<float>(rays);
         }
     };
-    const auto run = [&] { tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 64), body); };
-    if (threads > 0) {
-        tbb::task_arena arena(static_cast<int>(threads));
-        arena.execute(run);
-    } else {
-        run();
-    }
+    detail::parallel_blocks(points.size(), 64, threads, body);
     return out;
 }
 
@@ -319,13 +319,7 @@ inline std::vector<float> bake_visibility(const PathTracer& tracer, const std::v
             map.finish(out.data() + i * kVisibilityFloats, max_distance);
         }
     };
-    const auto run = [&] { tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 16), body); };
-    if (threads > 0) {
-        tbb::task_arena arena(static_cast<int>(threads));
-        arena.execute(run);
-    } else {
-        run();
-    }
+    detail::parallel_blocks(points.size(), 16, threads, body);
     return out;
 }
 
