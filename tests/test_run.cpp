@@ -386,6 +386,19 @@ TEST(Run, ASurfaceDistanceFarBelowTheSpacingRuns) {
     const json report = json::parse(read_file(d + "/report.json"));
     EXPECT_EQ(report["placement"]["surface_distance"].get<double>(), 0.015);
     EXPECT_GT(report["kept_probes"].get<std::size_t>(), 0u);
+    // 1 cm at the default spacing, with the surface layer: the grid row inside the 0.1 thick
+    // dividing wall (culled only by the bake's validity test) must not push the layer off it.
+    const std::string d2 = root() + "/one_centimetre";
+    const Result r2 = run("--builtin two-rooms --surface-distance 0.01 --samples 64 --eps 300 --validation-eps 100 --out " + d2);
+    ASSERT_EQ(r2.code, 0) << r2.err;
+    const ProbeSet dense = read_probe_set_vdb(d2 + "/dense.vdb");
+    std::size_t left = 0, right = 0;
+    for (const auto& p : dense.positions) {
+        left += std::fabs(p.x + 0.05 + 0.01 * (1.0 + 1.0 / 64.0)) < 1e-4;
+        right += std::fabs(p.x - 0.05 - 0.01 * (1.0 + 1.0 / 64.0)) < 1e-4;
+    }
+    EXPECT_GT(left, 10u);
+    EXPECT_EQ(left, right);
 }
 
 TEST(Run, GroundTruthReferenceCoversEveryEpTheGateAdds) {

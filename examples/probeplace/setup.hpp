@@ -340,6 +340,7 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     // The surface layer: candidates at just past the surface distance in front of every surface,
     // culled like the grid (those in corners, inside thin geometry or behind closed walls go).
     pp::SurfaceLayerReport layer;
+    std::size_t layer_inside_geometry = 0;
     // A distance past the volumes' diagonal leaves no room for the layer (and the grid's culling
     // then reports the empty set, naming --surface-distance).
     pp::Box span;
@@ -354,7 +355,20 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
         // At least a 64th of the spacing from the surface, whatever --surface-distance: a layer on
         // the surface itself would be two probes at one point.
         const double at = std::max(s.surface_distance, s.spacing / 64.0) * (1.0 + 1.0 / 64.0);
-        const auto added = pp::surface_layer(s.scene, s.volumes, s.spacing, at, clear, dense, &layer);
+        // The layer keeps clear of grid probes, but not of those inside closed geometry (a grid
+        // row inside a thick wall, which the bake's validity test drops): they would push the
+        // layer off the wall's faces.
+        std::vector<glm::vec3> outside;
+        const auto ok = outside_geometry(s, dense, o.seed + 0x1A7E0000ull, o.threads);
+        for (std::size_t i = 0; i < dense.size(); ++i)
+            if (ok[i]) outside.push_back(dense[i]);
+        const auto candidates = pp::surface_layer(s.scene, s.volumes, s.spacing, at, clear, outside, &layer);
+        // Layer points behind a face, inside closed geometry, are dropped now rather than baked.
+        const auto clear_of_geometry = outside_geometry(s, candidates, o.seed + 0x1A7E0001ull, o.threads);
+        std::vector<glm::vec3> added;
+        for (std::size_t i = 0; i < candidates.size(); ++i)
+            if (clear_of_geometry[i]) added.push_back(candidates[i]);
+        layer_inside_geometry = candidates.size() - added.size();
         require_probes(double(dense.size() + added.size()), spacing_text + " and --surface-layer on");
         dense.insert(dense.end(), added.begin(), added.end());
     }
@@ -369,7 +383,8 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
                                       {"too_close_to_another_surface", layer.too_close},
                                       {"candidates", layer.candidates}, {"near_dense_dropped", layer.near_dense},
                                       {"near_layer_dropped", layer.near_layer},
-                                      {"added", layer.candidates - layer.near_dense - layer.near_layer}}}};
+                                      {"inside_geometry_dropped", layer_inside_geometry},
+                                      {"added", layer.candidates - layer.near_dense - layer.near_layer - layer_inside_geometry}}}};
 
     s.occupancy = pp::evaluation_occupancy(s.scene, field, ep_volumes, occupancy);
     // Validation EPs: uniform over the occupancy (an unbiased estimate of the error anywhere in

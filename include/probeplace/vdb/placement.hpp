@@ -192,11 +192,14 @@ struct SurfaceLayerReport {
 /// distance + spacing of a triangle's plane whose foot on the plane lies in the triangle gives the
 /// foot offset by `distance` along the normal and against it; in each lattice cell the offset point
 /// nearest the cell's centre is kept for each facing (the offset direction's dominant axis and
-/// sign: the two faces of a thin wall are two facings). So on a wall aligned with the grid the
+/// sign, and whether it leaves the triangle's front or its back: the two faces of a thin wall are
+/// two facings, and a point behind a face, inside closed geometry, never hides one in front of
+/// another). So on a wall aligned with the grid the
 /// layer repeats the grid's rows at `distance` from it, and the hull faces of the grid hold layer
 /// probes too. Points outside the box each volume's grid spans (the grid's outer rows: the layer
 /// never moves the dense set's hull), within spacing/4 of a `dense` probe or within spacing/8 of
-/// a layer point kept before them (in the output's order) are left out, and so
+/// a layer point kept before them (in the output's order, which puts the front offsets first) are
+/// left out, and so
 /// are offset points that fail `clear` (the surface distance: those inside thin geometry, in
 /// corners and behind closed walls), before the choice in each cell, so that a bad point never
 /// hides a good one. The bake's validity test drops the rest inside geometry. Tetrahedra of a
@@ -532,6 +535,9 @@ PROBEPLACE_VDB_INLINE std::vector<glm::vec3> surface_layer(const Scene& scene, c
         int facing;
         bool operator==(const Key& o) const { return i == o.i && j == o.j && k == o.k && facing == o.facing; }
         bool operator<(const Key& o) const {
+            // Front offsets (facing < 6) before back ones: see the dedupe below.
+            const bool back = facing >= 6, other_back = o.facing >= 6;
+            if (back != other_back) return other_back;
             return i != o.i ? i < o.i : j != o.j ? j < o.j : k != o.k ? k < o.k : facing < o.facing;
         }
     };
@@ -590,7 +596,8 @@ PROBEPLACE_VDB_INLINE std::vector<glm::vec3> surface_layer(const Scene& scene, c
                             if (std::fabs(d[e]) > std::fabs(d[axis])) axis = e;
                         const glm::dvec3 cell = glm::round((q - origin) / spacing);
                         const Key key{static_cast<std::int64_t>(cell.x), static_cast<std::int64_t>(cell.y),
-                                      static_cast<std::int64_t>(cell.z), 2 * axis + (d[axis] < 0.0 ? 1 : 0)};
+                                      static_cast<std::int64_t>(cell.z),
+                                      2 * axis + (d[axis] < 0.0 ? 1 : 0) + (side < 0.0 ? 6 : 0)};
                         const double gap = glm::length(q - (origin + cell * spacing));
                         auto [it, added] = cells.try_emplace(key, Best{gap, q});
                         if (!added && (gap < it->second.gap ||
