@@ -278,13 +278,25 @@ TEST(Cli, BadInputFailsCleanlyWithoutOutput) {
                                             j["coefficients"] = json::array(); for (int i = 0; i < 5; ++i) j["coefficients"].push_back(good["coefficients"][i]); }),
          "non-coplanar"},
         {variant("noeps.json", [](json& j) { j.erase("evaluation_points"); }), "/evaluation_points: missing"},
+        {variant("visibility_texels.json", [](json& j) {
+             j["visibility"] = {{"format", "probeplace/visibility@1"}, {"texels", 16}, {"moments", json::array()}};
+         }),
+         "visibility_texels.json: /visibility/texels: expected 8"},
+        {variant("visibility_version.json", [](json& j) {
+             j["visibility"] = {{"format", "probeplace/visibility@9"}, {"texels", 8}, {"moments", json::array()}};
+         }),
+         "visibility_version.json: /visibility/format"},
+        {variant("visibility_rows.json", [](json& j) {
+             j["visibility"] = {{"format", "probeplace/visibility@1"}, {"texels", 8}, {"moments", json::array({json::array({1.0})})}};
+         }),
+         "visibility_rows.json: /visibility/moments: has 1 rows but there are 75 positions"},
     };
     write(path("nan.json"), std::string(read_file(dense())).replace(read_file(dense()).find("[["), 2, "[[1e999,"));
     cases.push_back({path("nan.json"), "nan.json"});
     for (const auto& c : cases) {
         const std::string out = path("should_not_exist.json");
         const Result r = run("simplify " + c.file + " -o " + out);
-        EXPECT_NE(r.code, 0) << c.file;
+        EXPECT_EQ(r.code, 2) << c.file;
         EXPECT_NE(r.err.find(c.expect), std::string::npos) << "expected \"" << c.expect << "\" in: " << r.err;
         EXPECT_FALSE(exists(out)) << c.file;
     }
