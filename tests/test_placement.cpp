@@ -226,6 +226,30 @@ TEST(Placement, ExactCullingKeepsExactlyTheProbesFarEnough) {
         EXPECT_GT(far, 0u);
         EXPECT_LT(far, dense.size());
     }
+    // Moving by the exact nearest point: every moved probe ends just past the distance (by brute
+    // force), inside the volumes, and more probes are kept than without moving.
+    const double min_distance = 0.08;
+    const DistanceField field = scene_distance_field(s, 0.03, min_distance + 4.0 * 0.03 * std::sqrt(3.0));
+    const EmbreeDevice device;
+    const EmbreeScene embree(device, s);
+    const NearestSurfaceQuery exact = nearest_surface_query(embree, s);
+    const auto volumes = boxes_of(s);
+    CullReport kept_report, moved_report;
+    const auto kept = cull_probes(dense, field, min_distance, false, kept_report, &volumes, &exact);
+    const auto moved = cull_probes(dense, field, min_distance, true, moved_report, &volumes, &exact);
+    EXPECT_GT(moved_report.moved, 0u);
+    EXPECT_GT(moved.size(), kept.size());
+    std::size_t just_past = 0;
+    for (const auto& q : moved) {
+        const double d = distance_to_scene(s, glm::dvec3(q));
+        ASSERT_GE(d, min_distance);
+        just_past += d < min_distance * 1.01;
+        bool inside = false;
+        for (const auto& b : volumes)
+            inside |= q.x >= b.min.x && q.y >= b.min.y && q.z >= b.min.z && q.x <= b.max.x && q.y <= b.max.y && q.z <= b.max.z;
+        ASSERT_TRUE(inside);
+    }
+    EXPECT_GE(just_past, moved_report.moved / 2);  // pushed to the distance, not beyond it
 }
 
 TEST(Placement, CullingIsInvariantUnderTranslationAndMirroring) {
