@@ -64,6 +64,12 @@ int main(int argc, char** argv) {
         for (const auto& v : row) coefficients.push_back(v.get<float>());
     const std::size_t stride = static_cast<std::size_t>(3 * count);
     probeplace::runtime::ProbeVolume volume(positions, tets, coefficients, stride);
+    if (j.contains("visibility")) {  // probeplace/visibility@1: weight by what each probe sees
+        std::vector<float> moments;
+        for (const auto& row : j["visibility"]["moments"])
+            for (const auto& v : row) moments.push_back(v.get<float>());
+        volume.set_visibility(std::move(moments));
+    }
     std::vector<float> sample(stride);
     std::uint32_t hint = probeplace::runtime::kNoTet;
 

@@ -148,8 +148,10 @@ TEST(Run, PicturesDecodeAndAreNotFlat) {
 }
 
 // The engine example (runtime.hpp alone) gives the library's interpolation at the EPs.
-TEST(Run, EngineRuntimeReproducesTheLibrary) {
-    const std::string d = small_run();
+namespace {
+/// The largest difference between examples/engine_runtime's interpolation of run `d`'s
+/// probes.json at its dense EPs and the library's (visibility-weighted when the set has it).
+double engine_against_library(const std::string& d) {
     const ProbeSet kept = read_probe_set(d + "/probes.json");
     const ProbeSet dense = read_probe_set_vdb(d + "/dense.vdb");
     std::ostringstream points;
@@ -158,25 +160,29 @@ TEST(Run, EngineRuntimeReproducesTheLibrary) {
     std::ofstream(d + "/points.txt") << points.str();
     const int status = std::system((std::string(PROBEPLACE_ENGINE_RUNTIME) + " '" + d + "/probes.json' '" + d +
                                     "/points.txt' '" + d + "/engine.txt'").c_str());
-    ASSERT_EQ(WEXITSTATUS(status), 0);
-    DelaunayConnectivity connectivity;
-    connectivity.build(kept.positions.data(), kept.positions.size());
-    connectivity.attach_points(dense.evaluation_points.data(), dense.evaluation_points.size());
-    std::vector<SH3::Coefficients> probes(kept.positions.size());
-    for (std::size_t i = 0; i < probes.size(); ++i)
-        for (int k = 0; k < 9; ++k)
-            for (int c = 0; c < 3; ++c) probes[i][k][c] = kept.coefficients[i * 27 + 3 * k + c];
-    const auto library = interpolate_points<SH3>(connectivity, probes.data());
+    EXPECT_EQ(WEXITSTATUS(status), 0);
+    const auto probes = coefficient_rows<SH3>(kept.coefficients);
+    std::vector<std::uint32_t> all(kept.positions.size());
+    for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
+    const auto library = kept.visibility.empty()
+                             ? interpolate_subset<SH3, DelaunayConnectivity>(kept.positions, all, probes, dense.evaluation_points, 0.0, 0)
+                             : interpolate_subset<SH3, VisibleDelaunayConnectivity>(kept.positions, all, probes,
+                                                                                    dense.evaluation_points, 0.0, 0, &kept.visibility);
     std::ifstream engine(d + "/engine.txt");
     double worst = 0.0;
     for (std::size_t i = 0; i < library.size(); ++i)
         for (int k = 0; k < 9; ++k)
             for (int c = 0; c < 3; ++c) {
                 float v = 0.0f;
-                ASSERT_TRUE(engine >> v) << i;
+                if (!(engine >> v)) return 1e30;
                 worst = std::max(worst, double(std::fabs(v - library[i][k][c])));
             }
-    EXPECT_LT(worst, 1e-4);  // float barycentrics in the engine vs double in the library
+    return worst;
+}
+}  // namespace
+
+TEST(Run, EngineRuntimeReproducesTheLibrary) {
+    EXPECT_LT(engine_against_library(small_run()), 1e-4);  // float barycentrics in the engine vs double in the library
 }
 
 TEST(Run, SameSeedSameBytesForOneAndTwoThreads) {
@@ -549,6 +555,8 @@ TEST(Run, VisibilityIsBakedWeightsTheSimplificationAndIsExported) {
     double sum = 0.0;
     for (std::size_t i = 0; i < values.size(); ++i) sum += m.point_error(i, values[i]);
     EXPECT_NEAR(m.to_percent(sum), report["error_percent"].get<double>(), 1e-3);
+    // The engine's runtime weights by the exported visibility as the library does.
+    EXPECT_LT(engine_against_library(d), 1e-4);
     // With the ground truth as the reference, the surface layer (on by default) and visibility.
     const Result truth = run("--builtin two-rooms --visibility on --reference ground-truth --samples 64 --validation-eps 200 "
                              "--seed 2 --out " + d + "_truth");
