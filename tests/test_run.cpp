@@ -555,6 +555,14 @@ TEST(Run, VisibilityIsBakedWeightsTheSimplificationAndIsExported) {
     double sum = 0.0;
     for (std::size_t i = 0; i < values.size(); ++i) sum += m.point_error(i, values[i]);
     EXPECT_NEAR(m.to_percent(sum), report["error_percent"].get<double>(), 1e-3);
+    // probeplace simplify on the dense set weights by its visibility (Delaunay), and k-nearest,
+    // which cannot, says so.
+    const std::string simplify = std::string(PROBEPLACE_CLI) + " simplify '" + d + "/dense.vdb' -o '" + d;
+    ASSERT_EQ(std::system((simplify + "/again.json' --report '" + d + "/again_report.json' 2> /dev/null").c_str()), 0);
+    EXPECT_EQ(json::parse(read_file(d + "/again_report.json"))["settings"]["connectivity"], "delaunay+visibility");
+    ASSERT_EQ(std::system((simplify + "/knn.json' --connectivity knn:4 2> '" + d + "/knn_err.txt'").c_str()), 0);
+    EXPECT_NE(read_file(d + "/knn_err.txt").find("holds visibility data, which --connectivity knn:4 does not use"),
+              std::string::npos);
     // The engine's runtime weights by the exported visibility as the library does.
     EXPECT_LT(engine_against_library(d), 1e-4);
     // With the ground truth as the reference, the surface layer (on by default) and visibility.

@@ -40,6 +40,9 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds, pp::
     // A set baked with visibility (probes@1 "visibility") is simplified as it will be shown:
     // with visibility-weighted Delaunay interpolation.
     q.connectivity.visibility = !in.visibility.empty() && q.connectivity.neighbours == 0;
+    if (!in.visibility.empty() && q.connectivity.neighbours != 0)
+        std::fprintf(stderr, "probeplace simplify: warning: %s holds visibility data, which --connectivity %s does not use "
+                             "(it weights Delaunay interpolation only)\n", o.input.c_str(), o.connectivity.c_str());
     q.strategy = o.strategy == "exhaustive" ? pp::Strategy::exhaustive : pp::Strategy::queue;
     q.settings.target_count = o.target_count;
     q.settings.target_fraction = o.target_fraction;
