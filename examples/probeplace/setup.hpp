@@ -73,6 +73,13 @@ inline pp::MetricSettings run_metric(const RunOptions& o) {
     return metric_settings(m);
 }
 
+/// The box around every volume (volumes is not empty).
+inline pp::Box volumes_bounds(const std::vector<pp::PlacementBox>& volumes) {
+    pp::Box b{volumes[0].min, volumes[0].max};
+    for (const auto& v : volumes) b = pp::Box{glm::min(b.min, v.min), glm::max(b.max, v.max)};
+    return b;
+}
+
 inline double box_volume(const std::vector<pp::PlacementBox>& v) {
     double sum = 0.0;
     for (const auto& b : v) sum += double(b.max.x - b.min.x) * (b.max.y - b.min.y) * (b.max.z - b.min.z);
@@ -343,9 +350,7 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     std::size_t layer_inside_geometry = 0;
     // A distance past the volumes' diagonal leaves no room for the layer (and the grid's culling
     // then reports the empty set, naming --surface-distance).
-    pp::Box span;
-    for (const auto& b : s.volumes) span = span.empty() ? pp::Box{b.min, b.max} : pp::Box{glm::min(span.min, b.min), glm::max(span.max, b.max)};
-    if (surface_layer_on(o) && s.surface_distance < glm::length(span.extent())) {
+    if (surface_layer_on(o) && s.surface_distance < glm::length(volumes_bounds(s.volumes).extent())) {
         const double samples = pp::surface_layer_samples(s.scene, s.spacing);
         const std::string what = "the surface layer's " + number_text(samples) + " lattice points (--surface-layer, " + spacing_text + ")";
         pp::require_time(budget, what, samples / 2e7);
@@ -466,9 +471,7 @@ void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
     double visibility_seconds = 0.0, visibility_distance = 0.0;
     if (o.visibility == "on") {
         // The farthest a probe's interpolation reaches: the probe volumes' diagonal.
-        pp::Box span{s.volumes[0].min, s.volumes[0].max};
-        for (const auto& b : s.volumes) span = pp::Box{glm::min(span.min, b.min), glm::max(span.max, b.max)};
-        visibility_distance = glm::length(glm::dvec3(span.extent()));
+        visibility_distance = glm::length(glm::dvec3(volumes_bounds(s.volumes).extent()));
         stages.begin("visibility of " + std::to_string(s.dense.positions.size()) + " probes");
         s.dense.visibility = pp::bake_visibility(tracer, s.dense.positions, kVisibilityRays, visibility_distance, o.seed, o.threads);
         visibility_seconds = stages.end();
