@@ -440,3 +440,16 @@ TEST(Hostile, ADamagedVdbIsRefusedAtTheFileSizeBoundOfTheDecodeLimit) {
     limits.bytes_per_file_byte = -1.0;  // off: the caller's memory limit alone
     EXPECT_EQ(detail::decode_memory(limits.with_format_bound(1100.0), at("zip_size.vdb")), limits.memory_bytes);
 }
+
+// Found by the CI fuzz runs of the .vdb reader, where it held the reader to one input per second:
+// a 21 kB file whose root node claims 1,953,521,509 tiles. OpenVDB loops over them on a failed
+// stream until the decode limit (30 s) ends the child. The layout check now walks the grid's
+// metadata and transform to the root node and bounds its counts by the topology's bytes.
+TEST(Hostile, AVdbRootNodeClaimingMoreTilesThanItsBytesIsRefusedBeforeDecoding) {
+    write("tiles.vdb", read_file(std::string(PROBEPLACE_FINDINGS_DIR) + "/vdb-root-tile-count-spin"));
+    refused({{"root tile count", "simplify " + at("tiles.vdb") + " -o " + at("out/o.json"),
+              "tiles.vdb: not a readable OpenVDB file: grid \"probes\": the root node claims 1953521509 tiles"}});
+    // A field the tool wrote passes the same walk: its root nodes hold children, no tiles.
+    write_probe_set_vdb(at("walked.vdb"), read_probe_set(dense()));
+    EXPECT_NO_THROW(read_probe_set_vdb(at("walked.vdb")));
+}

@@ -143,6 +143,24 @@ struct Reader {
     }
 };
 
+/// Skips a transform's map as OpenVDB 10 writes it (math/Maps.h: each map's read()), so that
+/// check_file_layout can reach the tree behind it. A frustum map holds a second map.
+template <class Text, class Skip, class Fail>
+void skip_transform(const std::string& map, const std::string& grid, Text& text, Skip& skip, Fail& fail) {
+    constexpr std::int64_t vec3d = 3 * sizeof(double), mat4d = 16 * sizeof(double);
+    if (map == "AffineMap" || map == "UnitaryMap") return skip(mat4d, "the transform");
+    if (map == "ScaleMap" || map == "UniformScaleMap") return skip(5 * vec3d, "the transform");
+    if (map == "TranslationMap") return skip(vec3d, "the transform");
+    if (map == "ScaleTranslateMap" || map == "UniformScaleTranslateMap") return skip(6 * vec3d, "the transform");
+    if (map == "NonlinearFrustumMap") {
+        skip(2 * vec3d + 2 * sizeof(double), "the transform");  // box, taper, depth
+        const std::string second = text("a frustum's second map");
+        if (second == "NonlinearFrustumMap") fail("grid \"" + grid + "\": a frustum map inside a frustum map");
+        return skip_transform(second, grid, text, skip, fail);
+    }
+    fail("grid \"" + grid + "\": unknown transform map \"" + map + "\"");
+}
+
 /// What can be checked of a .vdb file before OpenVDB decodes it (docs/formats.md): the header,
 /// every grid descriptor with its offsets inside the file and in order, and each grid's
 /// compression: blosc-compressed data is refused, since OpenVDB 10's blosc decoding trusts the
@@ -200,8 +218,8 @@ inline void check_file_layout(const std::string& path) {
     if (grids == 0 || grids > 64) fail(std::to_string(grids) + " grids (probeplace writes 1 or 2)");
     for (std::uint32_t g = 0; g < grids; ++g) {
         const std::string name = text("a grid name");
-        text("a grid type");
-        text("a grid's instance parent");
+        const std::string type = text("a grid type");
+        const std::string parent = text("a grid's instance parent");
         std::int64_t grid_pos, block_pos, end_pos;
         read(&grid_pos, 8, "a grid descriptor");
         read(&block_pos, 8, "a grid descriptor");
@@ -215,6 +233,32 @@ inline void check_file_layout(const std::string& path) {
         if (compression & openvdb::io::COMPRESS_BLOSC)
             fail("grid \"" + name + "\" is blosc-compressed, which this reader refuses (see docs/formats.md); "
                  "probeplace writes zip-compressed files");
+        if (type == openvdb::points::PointDataGrid::gridType() && parent.empty()) {
+            // The root node's tile and child counts, which OpenVDB loops over without checking
+            // the stream: a damaged count of 2^32 tiles spins for minutes on a 20 kB file.
+            // Reaching them means walking the grid's metadata and transform.
+            const auto skip = [&](std::int64_t bytes, const char* what) {
+                if (bytes < 0 || bytes > block_pos - static_cast<std::int64_t>(in.tellg()))
+                    fail("grid \"" + name + "\": " + what + " runs past the grid's topology");
+                in.seekg(bytes, std::ios::cur);
+            };
+            const std::uint32_t entries = u32("a grid's metadata");
+            if (entries > 1024) fail("grid \"" + name + "\" has " + std::to_string(entries) + " metadata entries");
+            for (std::uint32_t i = 0; i < entries; ++i) {
+                text("a grid metadata name");
+                text("a grid metadata type");
+                skip(u32("a grid metadata value"), "a metadata value");
+            }
+            skip_transform(text("a grid's transform"), name, text, skip, fail);
+            u32("a grid's tree");  // buffer count
+            skip(sizeof(openvdb::points::PointDataGrid::ValueType), "the background value");
+            const std::uint64_t tiles = u32("the root node"), children = u32("the root node");
+            const std::uint64_t tile_bytes = 3 * sizeof(std::int32_t) + sizeof(openvdb::points::PointDataGrid::ValueType) + 1;
+            const std::int64_t left = block_pos - static_cast<std::int64_t>(in.tellg());
+            if (tiles * tile_bytes + children * 3 * sizeof(std::int32_t) > static_cast<std::uint64_t>(std::max<std::int64_t>(left, 0)))
+                fail("grid \"" + name + "\": the root node claims " + std::to_string(tiles) + " tiles and " +
+                     std::to_string(children) + " children in " + std::to_string(left) + " bytes of topology");
+        }
         in.seekg(end_pos);
     }
 }
