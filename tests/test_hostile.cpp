@@ -319,8 +319,11 @@ TEST(Hostile, ScenesAndMeshesRefuseValuesPastFloatRangeAndLyingHeaders) {
     write("control.json", R"({"meshes": [{"file": "control.off"}]})");
     write("long_header.ply", "ply\nformat ascii 1.0\n" + std::string(70000, 'c') + "\nend_header\n");
     write("long_header.json", R"({"meshes": [{"file": "long_header.ply"}]})");
+    write("flat.off", "OFF # a floor, flat in y\n4 2 0\n0 0 0\n1 0 0\n1 0 1\n0 0 1\n3 0 2 1\n3 0 3 2\n");
+    write("flat.json", R"({"meshes": [{"file": "flat.off"}]})");
     const std::string run = "run --out " + at("out") + " ";
     refused({
+        {"a flat scene without probe volumes", run + at("flat.json"), "flat.json: /probe_volumes: the probe volumes (0.02,0,0.02 .. 0.98,0,0.98) enclose no volume"},
         {"light 1e300", run + at("bright.json"), "/lights/0/intensity/0: expected a number within float range"},
         {"translate 1e300", run + at("far.json"), "/meshes/0/translate/0: expected a number within float range"},
         {"OBJ v 1e39", run + at("huge_vertex.json"), "huge_vertex.obj:1: vertex coordinate beyond float range"},

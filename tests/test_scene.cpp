@@ -2,11 +2,13 @@
 // the built-in scenes. Oracles: hand-written files whose contents are known, the published
 // Cornell box figures, and brute-force geometry checks.
 #include <cstdio>
+#include <filesystem>
 #include <functional>
 #include <fstream>
 #include <string>
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 #include <glm/geometric.hpp>
 
 #include "probeplace/scene.hpp"
@@ -145,6 +147,40 @@ TEST(OffStl, LoadWithDefaultAlbedo) {
     EXPECT_FLOAT_EQ(area(s, 0) + area(s, 1), 4.0f);
     EXPECT_FLOAT_EQ(area(s, 2), 0.5f);
     EXPECT_EQ(s.materials[s.triangle_material[2]].albedo, glm::vec3(kDefaultAlbedo));
+}
+
+// OFF allows `#` comments anywhere; OpenMesh's reader does not, and a comment before or after
+// the counts shifted every number (the mesh had no faces). The oracle is the same file without
+// its comments, and the coloured form (COFF), whose colours come from the header's keyword.
+TEST(OffStl, OffCommentsAreSkippedWhereverTheyStand) {
+    const std::string plain = write("plain.off", "COFF\n4 2 0\n0 0 0 255 0 0 255\n3 0 0 255 0 0 255\n"
+                                                 "3 2 0 255 0 0 255\n0 2 0 255 0 0 255\n3 0 1 2\n3 0 2 3\n");
+    const std::string commented =
+        write("commented.off", "COFF # coloured\n# made by hand\n4 2 0 # counts\n# the vertices\n0 0 0 255 0 0 255\n"
+                               "3 0 0 255 0 0 255\n\n3 2 0 255 0 0 255 # third\n0 2 0 255 0 0 255\n#faces\n3 0 1 2\n3 0 2 3\n");
+    Scene a, b;
+    load_mesh(plain, a);
+    const MeshLoadReport r = load_mesh(commented, b);
+    EXPECT_EQ(r.faces, 2u);
+    ASSERT_EQ(b.triangles.size(), 2u);
+    EXPECT_EQ(a.vertices, b.vertices);
+    EXPECT_EQ(a.triangles, b.triangles);
+    EXPECT_FLOAT_EQ(area(b, 0), 3.0f);  // (0,0) (3,0) (3,2)
+    EXPECT_FLOAT_EQ(area(b, 1), 3.0f);  // (0,0) (3,2) (0,2)
+    EXPECT_EQ(a.materials[a.triangle_material[0]].albedo, glm::vec3(1.0f, 0.0f, 0.0f));
+    EXPECT_EQ(b.materials[b.triangle_material[0]].albedo, glm::vec3(1.0f, 0.0f, 0.0f));
+    // Face colours after the indices (integers 0..255, or numbers 0..1), which OpenMesh would drop
+    // with their faces; the oracle is the colour written in the file.
+    const std::string faces = write("face_colours.off", "OFF\n4 2 0\n0 0 0\n3 0 0\n3 2 0\n0 2 0\n"
+                                                        "3 0 1 2 255 51 0\n3 0 2 3 0.25 0.5 1.0 1.0\n");
+    Scene c;
+    ASSERT_EQ(load_mesh(faces, c).triangles, 2u);
+    EXPECT_EQ(c.triangles, a.triangles);
+    EXPECT_EQ(c.materials[c.triangle_material[0]].albedo, glm::vec3(1.0f, 0.2f, 0.0f));
+    EXPECT_EQ(c.materials[c.triangle_material[1]].albedo, glm::vec3(0.25f, 0.5f, 1.0f));
+    // The copies OpenMesh read are gone once the meshes are loaded.
+    for (const auto& e : std::filesystem::directory_iterator(std::filesystem::temp_directory_path()))
+        EXPECT_NE(e.path().filename().string().rfind("probeplace-off-" + std::to_string(::getpid()) + "-", 0), 0u) << e.path();
 }
 
 TEST(SharedScenes, CornellObjMatchesItsReadme) {

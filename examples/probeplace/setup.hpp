@@ -264,7 +264,12 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     stages.end();
 
     stages.begin("placement");
-    s.spacing = o.spacing > 0 ? o.spacing : std::cbrt(box_volume(s.volumes) / 1000.0);
+    const double volume = box_volume(s.volumes);
+    if (o.spacing <= 0 && !(volume > 0))
+        throw pp::InputError(scene_source + ": /probe_volumes: the probe volumes (" + box_text(volumes_bounds(s.volumes)) +
+                             ") enclose no volume, so there is no default spacing; a flat scene needs probe_volumes "
+                             "that reach above it, or --spacing");
+    s.spacing = o.spacing > 0 ? o.spacing : std::cbrt(volume / 1000.0);
     s.surface_distance = o.surface_distance > 0 ? o.surface_distance : 0.25 * s.spacing;
     if (o.placement == "user" && o.positions_file.empty()) throw pp::InputError("--placement user needs --positions FILE");
     // The resource guard (core/budget.hpp): every stage's cost from the numbers that set it,

@@ -10,14 +10,17 @@
 #pragma once
 
 #include <algorithm>
+#include <atomic>
 #include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <regex>
 #include <sstream>
 #include <string>
@@ -26,11 +29,13 @@
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh>
+#include <glm/common.hpp>
 #include <glm/mat4x4.hpp>
 #include <glm/matrix.hpp>
 #include <glm/vec4.hpp>
 
 #include "probeplace/core/error.hpp"
+#include "probeplace/io/output_files.hpp"
 #include "probeplace/io/sandbox.hpp"
 #include "probeplace/scene/obj_materials.hpp"
 #include "probeplace/scene/scene.hpp"
@@ -177,6 +182,105 @@ inline void check_mesh_header(const std::string& path, const std::string& ext) {
     }
 }
 
+/// An ASCII OFF file as OpenMesh can read it. OpenMesh's OFF reader (OpenMesh 9) takes no
+/// comments, so a `#` line before or after the counts shifts every number after it; it drops a
+/// face line that carries a colour after its indices ("Face contains invalid vertex index");
+/// and for COFF it reports face colours it never set. So when a file holds comments or face
+/// colours, OpenMesh reads a copy without them, written to the system's temporary folder, and
+/// the face colours come from here. `#` to the end of a line is a comment wherever it stands.
+struct OffScan {
+    std::string copy;                     ///< the copy's path; empty when OpenMesh reads the file itself
+    std::vector<glm::vec3> face_colour;   ///< per face when the file gives every face a colour
+};
+
+/// A face's colour from the words after its indices: three or four integers 0..255 or numbers
+/// 0..1 (the OFF convention); one word is a colour-map index, which no file ships a map for.
+inline bool off_face_colour(const std::vector<std::string>& words, glm::vec3& colour) {
+    if (words.size() != 3 && words.size() != 4) return false;
+    bool integers = true;
+    float v[3];
+    for (int k = 0; k < 3; ++k) {
+        char* end = nullptr;
+        v[k] = std::strtof(words[static_cast<std::size_t>(k)].c_str(), &end);
+        if (*end != '\0' || !std::isfinite(v[k])) return false;
+        integers = integers && words[static_cast<std::size_t>(k)].find_first_of(".eE") == std::string::npos;
+    }
+    colour = glm::clamp(glm::vec3(v[0], v[1], v[2]) / (integers ? 255.0f : 1.0f), 0.0f, 1.0f);
+    return true;
+}
+
+inline OffScan scan_off(const std::string& path) {
+    OffScan scan;
+    std::ifstream in(path, std::ios::binary);
+    std::string line;
+    std::getline(in, line);
+    if (line.find("BINARY") != std::string::npos) return scan;
+    std::string text = line.substr(0, line.find('#')) + '\n';
+    bool changed = line.find('#') != std::string::npos;
+    // The counts follow the keyword (on its line or after it); then vertex lines, then faces.
+    std::istringstream keyword_line(text);
+    std::string keyword;
+    keyword_line >> keyword;
+    std::vector<long long> counts;
+    for (long long v; counts.size() < 3 && keyword_line >> v;) counts.push_back(v);
+    std::vector<glm::vec3> colours;
+    bool all_coloured = true;
+    long long vertices_left = 0, faces_left = 0;
+    bool body = counts.size() == 3;
+    if (body) vertices_left = counts[0], faces_left = counts[1];
+    while (std::getline(in, line)) {
+        const auto hash = line.find('#');
+        if (hash != std::string::npos) {
+            changed = true;
+            line.erase(hash);
+        }
+        std::istringstream words(line);
+        std::string first;
+        if (!(words >> first)) {  // blank
+        } else if (!body) {
+            std::istringstream numbers(line);
+            for (long long v; counts.size() < 3 && numbers >> v;) counts.push_back(v);
+            body = counts.size() == 3;
+            if (body) vertices_left = counts[0], faces_left = counts[1];
+        } else if (vertices_left > 0) {
+            --vertices_left;
+        } else if (faces_left > 0) {
+            --faces_left;
+            // The face's vertex count, its indices, then what follows them (a colour).
+            const std::size_t n = static_cast<std::size_t>(std::strtoull(first.c_str(), nullptr, 10));
+            std::string indices = first;
+            std::string w;
+            for (std::size_t k = 0; k < n && words >> w; ++k) indices += ' ' + w;
+            std::vector<std::string> rest;
+            while (words >> w) rest.push_back(w);
+            glm::vec3 c;
+            if (off_face_colour(rest, c))
+                colours.push_back(c);
+            else
+                all_coloured = false;
+            if (!rest.empty()) changed = true;
+            line = indices;
+        }
+        text += line;
+        text += '\n';
+    }
+    if (all_coloured && !colours.empty() && counts.size() == 3 && colours.size() == static_cast<std::size_t>(counts[1]))
+        scan.face_colour = std::move(colours);
+    if (!changed) return scan;
+    static std::atomic<unsigned> counter{0};
+    scan.copy = (std::filesystem::temp_directory_path() /
+                 ("probeplace-off-" + std::to_string(static_cast<long>(::getpid())) + "-" +
+                  std::to_string(counter.fetch_add(1)) + ".off"))
+                    .string();
+    std::ofstream out(scan.copy, std::ios::binary | std::ios::trunc);
+    out << text;
+    if (!out.flush()) {
+        std::remove(scan.copy.c_str());
+        throw FileError(scan.copy + ": cannot write the copy of " + path + " that OpenMesh reads");
+    }
+    return scan;
+}
+
 inline std::string lower_extension(const std::string& path) {
     const auto dot = path.find_last_of('.');
     std::string ext = dot == std::string::npos ? std::string() : path.substr(dot + 1);
@@ -195,8 +299,9 @@ struct MeshLoadReport {
 namespace detail {
 /// load_mesh's decoding after our checks (`scan`: the OBJ's lines, empty for other formats):
 /// OpenMesh, then the faces, in whatever process runs it.
-inline MeshLoadReport load_mesh_here(const std::string& path, const std::string& ext, const ObjScan& scan, Scene& scene,
-                                     const glm::mat4& transform) {
+/// OpenMesh reads the file, or for OFF scan_off's copy when it made one; messages name `path`.
+inline MeshLoadReport load_mesh_here(const std::string& path, const std::string& ext, const ObjScan& scan,
+                                     const OffScan& off, Scene& scene, const glm::mat4& transform) {
     MeshLoadReport report;
     report.warnings = scan.warnings;
 
@@ -206,7 +311,7 @@ inline MeshLoadReport load_mesh_here(const std::string& path, const std::string&
     OpenMesh::IO::Options options;
     options += OpenMesh::IO::Options::FaceColor;
     options += OpenMesh::IO::Options::VertexColor;
-    if (!OpenMesh::IO::read_mesh(mesh, path, options))
+    if (!OpenMesh::IO::read_mesh(mesh, off.copy.empty() ? path : off.copy, options))
         throw FileError(path + ": OpenMesh cannot parse this ." + ext + " file");
     // STL has no standard colour, and OpenMesh's STL reader leaves the colour flags as requested.
     if (ext == "stl") options = OpenMesh::IO::Options();
@@ -256,7 +361,10 @@ inline MeshLoadReport load_mesh_here(const std::string& path, const std::string&
         if (by_obj_line) {
             const std::int32_t m = scan.face_material[static_cast<std::size_t>(f.idx())];
             material = m >= 0 ? obj_material[static_cast<std::size_t>(m)] : fallback();
-        } else if (options.face_has_color()) {
+        } else if (off.face_colour.size() == mesh.n_faces()) {
+            const glm::vec3 c = off.face_colour[static_cast<std::size_t>(f.idx())];
+            material = colour_material(OpenMesh::Vec3f(c.x, c.y, c.z));
+        } else if (options.face_has_color() && ext != "off") {  // OpenMesh's OFF face colours are unset
             material = colour_material(mesh.color(f));
         } else if (options.vertex_has_color()) {
             OpenMesh::Vec3f sum(0.0f, 0.0f, 0.0f);
@@ -297,9 +405,18 @@ inline MeshLoadReport load_mesh(const std::string& path, Scene& scene, const glm
     // Our checks run here, in this process; only OpenMesh's decoding runs in the child.
     detail::check_mesh_header(path, ext);
     const ObjScan scan = ext == "obj" ? scan_obj(path) : ObjScan{};  // validates lines before OpenMesh reads them
+    const detail::OffScan off = ext == "off" ? detail::scan_off(path) : detail::OffScan{};
+    std::optional<detail::RegisteredTemporary> registered;  // removed on SIGINT and SIGTERM too
+    if (!off.copy.empty()) registered.emplace(off.copy);
+    struct Remove {
+        const std::string& path;
+        ~Remove() {
+            if (!path.empty()) std::remove(path.c_str());
+        }
+    } remove{off.copy};
     const std::string bytes = decode_isolated(path, "OpenMesh", limits.with_format_bound(400.0), [&] {
         Scene part;
-        const MeshLoadReport r = detail::load_mesh_here(path, ext, scan, part, transform);
+        const MeshLoadReport r = detail::load_mesh_here(path, ext, scan, off, part, transform);
         detail::ByteWriter out;
         out.values(part.vertices);
         out.values(part.triangles);
