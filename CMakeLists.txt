@@ -54,6 +54,12 @@ add_library(probeplace::knn ALIAS probeplace_knn)
 set_target_properties(probeplace_knn PROPERTIES EXPORT_NAME knn)
 target_link_libraries(probeplace_knn INTERFACE probeplace_core nanoflann::nanoflann)
 
+# The least-squares refit (refit.hpp) needs Eigen: a layer of its own, so that core stays GLM-only.
+add_library(probeplace_refit INTERFACE)
+add_library(probeplace::refit ALIAS probeplace_refit)
+set_target_properties(probeplace_refit PROPERTIES EXPORT_NAME refit)
+target_link_libraries(probeplace_refit INTERFACE probeplace_knn Eigen3::Eigen)
+
 add_library(probeplace_io INTERFACE)
 add_library(probeplace::io ALIAS probeplace_io)
 set_target_properties(probeplace_io PROPERTIES EXPORT_NAME io)
@@ -79,11 +85,11 @@ add_library(probeplace_all INTERFACE)
 add_library(probeplace::probeplace ALIAS probeplace_all)
 set_target_properties(probeplace_all PROPERTIES EXPORT_NAME probeplace)
 target_link_libraries(probeplace_all INTERFACE
-  probeplace_core probeplace_knn probeplace_io probeplace_scene probeplace_bake probeplace_vdb)
+  probeplace_core probeplace_knn probeplace_refit probeplace_io probeplace_scene probeplace_bake probeplace_vdb)
 
 # ---------------------------------------------------------------- install and package
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(TARGETS probeplace_core probeplace_knn probeplace_io probeplace_scene probeplace_bake
+install(TARGETS probeplace_core probeplace_knn probeplace_refit probeplace_io probeplace_scene probeplace_bake
                 probeplace_vdb probeplace_all
         EXPORT probeplaceTargets)
 set(PROBEPLACE_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/probeplace)

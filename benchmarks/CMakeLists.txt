@@ -5,7 +5,7 @@ find_package(CGAL CONFIG QUIET)
 # for every own target: the library itself never requires it.
 add_executable(probeplace_benchmarks bench_main.cpp bench_encodings.cpp bench_delaunay.cpp bench_simplifier.cpp
                bench_bake.cpp bench_placement.cpp bench_evaluation.cpp)
-target_link_libraries(probeplace_benchmarks PRIVATE probeplace::knn probeplace::io probeplace::bake probeplace_vdb_compiled
+target_link_libraries(probeplace_benchmarks PRIVATE probeplace::knn probeplace::refit probeplace::io probeplace::bake probeplace_vdb_compiled
                       benchmark::benchmark)
 target_compile_definitions(probeplace_benchmarks PRIVATE
   PROBEPLACE_SHARED_SCENES_DIR="${PROJECT_SOURCE_DIR}/../shared/scenes")
@@ -20,7 +20,7 @@ endif()
 
 # Quality figures of the whole pipeline (not timings): see the file comment.
 add_executable(probeplace_quality quality.cpp)
-target_link_libraries(probeplace_quality PRIVATE probeplace::knn probeplace::io probeplace_vdb_compiled probeplace::bake)
+target_link_libraries(probeplace_quality PRIVATE probeplace::knn probeplace::refit probeplace::io probeplace_vdb_compiled probeplace::bake)
 target_compile_definitions(probeplace_quality PRIVATE
   PROBEPLACE_SHARED_SCENES_DIR="${PROJECT_SOURCE_DIR}/../shared/scenes")
 probeplace_own_target(probeplace_quality)

@@ -6,7 +6,7 @@ pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)  # Debian's libstb: stb_imag
 
 add_executable(probeplace_cli probeplace/main.cpp probeplace/run.cpp)
 set_target_properties(probeplace_cli PROPERTIES OUTPUT_NAME probeplace)
-target_link_libraries(probeplace_cli PRIVATE probeplace::knn probeplace::io probeplace_vdb_compiled probeplace::bake
+target_link_libraries(probeplace_cli PRIVATE probeplace::knn probeplace::refit probeplace::io probeplace_vdb_compiled probeplace::bake
                                              CLI11::CLI11 PkgConfig::STB)
 probeplace_own_target(probeplace_cli)
 probeplace_uses_openmesh(probeplace_cli)

@@ -93,6 +93,42 @@ TEST(Cli, SimplifyWritesAConsistentProbeSetAndReport) {
     }
 }
 
+// --refit: the written coefficients are the refit ones, and the error command (a recomputation
+// from the output file alone) finds the report's error, within the tolerance, at a count no
+// larger than greedy removal's.
+TEST(Cli, RefitWritesItsCoefficientsAndTheErrorCommandConfirmsThem) {
+    const std::string out = path("refit.json"), report = path("refit_report.json"), greedy = path("greedy.json");
+    ASSERT_EQ(run("simplify " + dense() + " -o " + greedy + " --tolerance 2").code, 0);
+    const Result r = run("simplify " + dense() + " -o " + out + " --report " + report + " --tolerance 2 --refit");
+    ASSERT_EQ(r.code, 0) << r.err;
+    const json rep = load(report);
+    const ProbeSet kept = read_probe_set(out), in = read_probe_set(dense());
+    EXPECT_EQ(rep["settings"]["metric"], "l1");
+    EXPECT_EQ(rep["refit"]["refit_count"], kept.positions.size());
+    EXPECT_EQ(rep["refit"]["greedy_count"], read_probe_set(greedy).positions.size());
+    EXPECT_LE(rep["refit"]["refit_count"].get<std::size_t>(), rep["refit"]["greedy_count"].get<std::size_t>());
+    EXPECT_LE(rep["error_percent"].get<double>(), 2.0);
+    std::size_t changed = 0;
+    for (std::size_t i = 0; i < kept.positions.size(); ++i)
+        for (std::size_t k = 0; k < kept.row(); ++k)
+            changed += kept.coefficients[i * kept.row() + k] != in.coefficients[kept.source_indices[i] * in.row() + k];
+    EXPECT_GT(changed, 0u);
+    const std::string err_file = path("refit_err.txt");
+    (void)std::system((std::string(PROBEPLACE_CLI) + " error " + out + " --reference " + dense() + " > " + err_file).c_str());
+    double e = -1;
+    std::sscanf(read_file(err_file).c_str(), "error_percent %lf", &e);
+    EXPECT_NEAR(e, rep["error_percent"].get<double>(), 1e-6);
+    // Bad values, by name, nothing written.
+    for (const auto& [args, needle] : std::vector<std::pair<std::string, std::string>>{
+             {" --metric l3", "--metric: expected l1 or l2, got \"l3\""},
+             {" --refit --strategy exhaustive", "--refit: works with --strategy queue"}}) {
+        const Result bad = run("simplify " + dense() + " -o " + path("never_refit.json") + args);
+        EXPECT_EQ(bad.code, 2) << args;
+        EXPECT_NE(bad.err.find(needle), std::string::npos) << bad.err;
+        EXPECT_FALSE(exists(path("never_refit.json")));
+    }
+}
+
 TEST(Cli, QueueAndExhaustiveAgree) {
     const std::string small = path("small.json");
     ASSERT_EQ(run("synth -o " + small + " --grid 4,3,4 --points 150").code, 0);

@@ -4,6 +4,7 @@
 #include <probeplace/core.hpp>
 #include <probeplace/io/probe_set.hpp>
 #include <probeplace/knn.hpp>
+#include <probeplace/refit.hpp>
 #include <probeplace/simplify_probe_set.hpp>
 #include <probeplace/vdb.hpp>
 
@@ -27,6 +28,8 @@ namespace probeplace_cli {
 struct Options {
     std::string input, output, report, validation, points, reference;
     std::string criterion = "luminance", weights, quantity = "irradiance", directions = "32";
+    std::string metric = "l1";  // l1 (the paper's) | l2
+    bool refit = false;         // least-squares refit and refit-aware stopping (refit.hpp)
     std::size_t target_count = 0;
     double target_fraction = 0.0, tolerance = 3.0;
     std::string connectivity = "delaunay", strategy = "queue", mode = "eager";
@@ -169,7 +172,8 @@ inline json simplification_report(const pp::SimplifyResult& r, const pp::Simplif
                           {"tolerance_percent", q.settings.tolerance_percent}, {"connectivity", q.connectivity.name()},
                           {"strategy", q.strategy == pp::Strategy::exhaustive ? "exhaustive" : "queue"},
                           {"mode", q.settings.mode == pp::QueueMode::lazy ? "lazy" : "eager"},
-                          {"threads", r.threads}, {"reference", r.reference_given ? "given" : "dense"}};
+                          {"threads", r.threads}, {"reference", r.reference_given ? "given" : "dense"},
+                          {"metric", pp::to_string(q.norm)}};
     report["initial_error_percent"] = r.record.initial_error;
     report["error_percent"] = r.error_percent;
     report["validation_error_percent"] = r.validation_error_percent ? json(*r.validation_error_percent) : json(nullptr);
@@ -178,6 +182,24 @@ inline json simplification_report(const pp::SimplifyResult& r, const pp::Simplif
     report["stop_reason"] = pp::to_string(r.record.stop);
     report["cost_evaluations"] = r.record.cost_evaluations;
     return report;
+}
+
+/// report@1 "refit" (docs/formats.md): the greedy and refit counts and the errors around the refit.
+inline json refit_report(const pp::RefitReport& f) {
+    const auto optional = [](const std::optional<double>& v) { return v ? json(*v) : json(nullptr); };
+    return {{"greedy_count", f.greedy_count},
+            {"refit_count", f.refit_count},
+            {"regulariser", f.regulariser},
+            {"reweighted", f.reweighted},
+            {"training_error_percent", {{"greedy", f.training_greedy}, {"before", f.training_before}, {"after", f.training_after}}},
+            {"validation_error_percent",
+             {{"greedy", optional(f.validation_greedy)}, {"before", optional(f.validation_before)}, {"after", optional(f.validation_after)}}},
+            {"untouched_probes", f.untouched},
+            {"clamped_probes", f.clamped},
+            {"fallback_probes", f.fallback},
+            {"fallback_reason", f.fallback_reason},
+            {"solves", f.refits},
+            {"seconds", f.seconds}};
 }
 
 class Progress {
@@ -217,6 +239,8 @@ struct RunOptions {
     double gate_margin = 0.25;          // the validation gate: tolerance + this, in points
     int gate_rounds = 4;                // rounds of added EPs (0: measure only)
     std::string encoding = "sh3", connectivity = "delaunay", criterion = "luminance";
+    std::string metric = "l1";          // l1 (the paper's) | l2
+    bool refit = false;                 // least-squares refit and refit-aware stopping
     std::size_t target_count = 0;
     double target_fraction = 0.0, tolerance = 3.0;
     std::string reference = "dense";    // dense | ground-truth

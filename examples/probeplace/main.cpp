@@ -36,6 +36,7 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds, pp::
     pp::SimplifyRequest q;
     q.source = o.input;
     q.metric = metric_settings(o);
+    q.norm = pp::parse_metric_norm(o.metric, "--metric");
     q.connectivity = pp::ConnectivityChoice::parse(o.connectivity, "--connectivity");
     // A set baked with visibility (probes@1 "visibility") is simplified as it will be shown:
     // with visibility-weighted Delaunay interpolation.
@@ -55,17 +56,24 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds, pp::
         PointSet v = read_points(o.validation, in.encoding);
         q.validation = pp::ValidationPoints{std::move(v.points), std::move(v.reference), o.validation};
     }
-    const pp::SimplifyResult r = pp::simplify_probe_set(in, q);
+    std::optional<pp::RefitResult> refit;
+    if (o.refit) {
+        if (o.strategy == "exhaustive")
+            throw pp::InputError("--refit: works with --strategy queue, not exhaustive (a reference implementation)");
+        refit = pp::simplify_and_refit(in, q);
+    }
+    const pp::SimplifyResult r = refit ? refit->result : pp::simplify_probe_set(in, q);
     progress.done();
 
     json report = simplification_report(r, q, in.positions.size(), in.evaluation_points.size(),
                                         q.validation ? q.validation->points.size() : 0);
+    report["refit"] = refit ? refit_report(refit->refit) : json(nullptr);
     report["input"] = o.input;
     report["settings"]["criterion"] = o.weights.empty() ? o.criterion : "custom";
     report["settings"]["directions"] = o.directions;
     report["settings"]["validation"] = o.validation;
     report["timings_s"] = {{"read", read_seconds}, {"setup", r.setup_seconds}, {"simplify", r.simplify_seconds},
-                           {"finish", r.finish_seconds}};
+                           {"refit", refit ? refit->refit.seconds : 0.0}, {"finish", r.finish_seconds}};
     report["peak_memory_bytes"] = peak_memory_bytes();
 
     // Both files to their temporaries, then both renamed: never one without the other.
@@ -320,6 +328,8 @@ int main(int argc, char** argv) {
     simplify_cmd->add_option("--target-fraction", o.target_fraction, "stop at this fraction of the input")->excludes(count)->check(number_in(0, 1, true));
     simplify_cmd->add_option("--tolerance", o.tolerance, "maximum error in percent (negative: none)")->capture_default_str()->check(number_in(-kHuge, kHuge));
     simplify_cmd->add_option("--strategy", o.strategy, "queue or exhaustive")->capture_default_str();
+    simplify_cmd->add_option("--metric", o.metric, "l1 (the paper's) or l2 (root-mean-square relative error)")->capture_default_str();
+    simplify_cmd->add_flag("--refit", o.refit, "least-squares refit of the kept coefficients; with a tolerance, the smallest count whose refit error holds it");
     CLI::Option* mode = simplify_cmd->add_option("--mode", o.mode, "eager or lazy (queue strategy)")->capture_default_str();
     CLI::Option* threads = simplify_cmd->add_option("--threads", o.threads, "worker threads (0: all cores; queue strategy)")
                                ->capture_default_str()->check(integer_in(0, kMaxThreads));
@@ -384,6 +394,8 @@ int main(int argc, char** argv) {
     run_cmd->add_option("--encoding", r.encoding, "sh2, sh3 or ambient_cube")->capture_default_str();
     run_cmd->add_option("--connectivity", r.connectivity, "delaunay or knn:K (K in 1..8)")->capture_default_str();
     run_cmd->add_option("--criterion", r.criterion, "luminance or chrominance")->capture_default_str();
+    run_cmd->add_option("--metric", r.metric, "l1 (the paper's) or l2 (root-mean-square relative error)")->capture_default_str();
+    run_cmd->add_flag("--refit", r.refit, "least-squares refit of the kept coefficients; with a tolerance, the smallest count whose refit error holds it");
     auto* run_count = run_cmd->add_option("--target-count", r.target_count, "stop when this many probes remain")->check(integer_in(1, kMaxCount));
     run_cmd->add_option("--target-fraction", r.target_fraction, "stop at this fraction of the dense set")->excludes(run_count)->check(number_in(0, 1, true));
     run_cmd->add_option("--tolerance", r.tolerance, "maximum error in percent (negative: none)")->capture_default_str()->check(number_in(-kHuge, kHuge));

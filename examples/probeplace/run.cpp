@@ -207,6 +207,7 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     pp::SimplifyRequest q;
     q.source = "the dense set";
     q.metric = run_metric(o);
+    q.norm = pp::parse_metric_norm(o.metric, "--metric");
     q.connectivity = connectivity_choice(o);
     q.settings.target_count = o.target_count;
     q.settings.target_fraction = o.target_fraction;
@@ -243,10 +244,19 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     }
     s.dense.evaluation_points = std::move(gated.evaluation_points);  // dense.vdb keeps the EPs the result used
     s.dense.reference = std::move(gated.reference);
-    const pp::SimplifyResult& r = gated.result;
+    stages.end();
+    // The refit (refit.hpp) on the EPs the gate settled on: the removal runs again past the
+    // tolerance, and the smallest count whose refit error holds it is kept.
+    std::optional<pp::RefitResult> refit;
+    if (o.refit) {
+        stages.begin("refit");
+        q.spatial_order = true;  // the gate's added EPs break the scatter's order
+        refit = pp::simplify_and_refit(s.dense, q);
+        stages.end();
+    }
+    const pp::SimplifyResult& r = refit ? refit->result : gated.result;
     const std::vector<std::uint32_t>& kept = r.kept_ids;
     const pp::ProbeSet& out = r.kept;
-    stages.end();
 
     stages.begin("evaluate");
     const pp::MetricSettings& ms = q.metric;
@@ -257,10 +267,25 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     const std::vector<float>* visibility = s.dense.visibility.empty() ? nullptr : &s.dense.visibility;
     const auto dense_at_validation =
         pp::interpolate_subset<E, C>(s.dense.positions, all, probes, s.validation, r.lattice, neighbours, visibility);
+    // The kept probes' coefficients as written (refit ones with --refit), in the dense set's rows.
+    auto final_probes = probes;
+    {
+        const auto written = pp::coefficient_rows<E>(out.coefficients);
+        for (std::size_t i = 0; i < kept.size(); ++i) final_probes[kept[i]] = written[i];
+    }
     const auto kept_at_validation =
-        pp::interpolate_subset<E, C>(s.dense.positions, kept, probes, s.validation, r.lattice, neighbours, visibility);
+        pp::interpolate_subset<E, C>(s.dense.positions, kept, final_probes, s.validation, r.lattice, neighbours, visibility);
     const auto truth = pp::coefficient_rows<E>(s.validation_truth);
     const pp::ErrorFigures kept_truth = pp::error_figures<E>(ms, kept_at_validation, truth);
+    std::optional<pp::ErrorFigures> greedy_truth, before_truth;  // --refit: the greedy set, and the refit count baked
+    if (refit) {
+        greedy_truth = pp::error_figures<E>(ms, pp::interpolate_subset<E, C>(s.dense.positions, gated.result.kept_ids, probes,
+                                                                               s.validation, r.lattice, neighbours, visibility),
+                                            truth);
+        before_truth = pp::error_figures<E>(
+            ms, pp::interpolate_subset<E, C>(s.dense.positions, kept, probes, s.validation, r.lattice, neighbours, visibility),
+            truth);
+    }
     const pp::ErrorFigures dense_truth = pp::error_figures<E>(ms, dense_at_validation, truth);
     const double ground_truth_error = kept_truth.metric_percent;
     const double dense_ground_truth_error = dense_truth.metric_percent;
@@ -268,7 +293,7 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     const double validation_error = r.validation_error_percent.value_or(0.0);
     const pp::RemovalRecord& record = r.record;
     std::vector<typename E::Coefficients> kept_probes;
-    for (const auto i : kept) kept_probes.push_back(probes[i]);
+    for (const auto i : kept) kept_probes.push_back(final_probes[i]);
     const float exposure = exposure_of<E>(probes);
     const auto colours = probe_colours<E>(kept_probes, exposure);
     stages.end();
@@ -276,7 +301,7 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     stages.begin("pictures");
     const std::string error_curve_png = draw_error_curve(record, n, o.tolerance);
     const std::string views_png = draw_views(s.scene, s.dense.positions, out.positions, colours);
-    const std::string slices_png = draw_slices<E, C>(s, all, kept, probes, r.lattice, neighbours, ms, exposure);
+    const std::string slices_png = draw_slices<E, C>(s, all, kept, final_probes, r.lattice, neighbours, ms, exposure);
     stages.end();
 
     json report = simplification_report(r, q, n, s.dense.evaluation_points.size(), s.validation.size());
@@ -298,6 +323,14 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     };
     report["ground_truth"] = {{"points", kept_truth.points}, {"criterion", o.criterion},
                               {"kept", figures_json(kept_truth)}, {"dense", figures_json(dense_truth)}};
+    report["refit"] = nullptr;
+    if (refit) {
+        report["refit"] = refit_report(refit->refit);
+        report["refit"]["ground_truth_error_percent"] = {{"greedy", greedy_truth->metric_percent},
+                                                         {"before", before_truth->metric_percent},
+                                                         {"after", kept_truth.metric_percent}};
+        report["refit"]["greedy_validation_gate_count"] = gated.result.kept_ids.size();
+    }
     report["evaluation"] = s.evaluation;
     report["evaluation"]["count"] = s.dense.evaluation_points.size();
     report["evaluation"]["per_dense_probe"] = double(s.dense.evaluation_points.size()) / double(std::max<std::size_t>(1, n));

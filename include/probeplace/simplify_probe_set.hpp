@@ -196,6 +196,9 @@ enum class Strategy {
 /// What to simplify to, and how.
 struct SimplifyRequest {
     MetricSettings metric;              ///< weights (luminance by default), quantity, directions
+    /// The metric's norm: l1 (the paper's, Metric<E>) or l2 (SquaredMetric<E>). The tolerance,
+    /// the errors and the validation error are in this metric.
+    MetricNorm norm = MetricNorm::l1;
     SimplifySettings settings;          ///< target, tolerance (3%), queue mode, threads, pool, progress
     ConnectivityChoice connectivity;    ///< Delaunay by default
     Strategy strategy = Strategy::queue;
@@ -234,136 +237,173 @@ inline double seconds_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-template <class E, class C>
-SimplifyResult simplify_probe_set(const ProbeSet& in, const SimplifyRequest& request) {
+/// The Simplification stage's state for one input, in three steps that simplify_probe_set
+/// runs in order and the refit (refit.hpp) reuses: the constructor builds the dense
+/// connectivity, the reference and the metrics; simplify() removes probes; result(record, p)
+/// builds the kept set after the record's first p removals with its errors from scratch.
+template <class E, class C, class M>
+struct SimplificationStage {
     using Coefficients = typename E::Coefficients;
-    const auto t_setup = std::chrono::steady_clock::now();
-    const std::size_t n = in.positions.size();
-    if (in.evaluation_points.empty())
-        throw InputError(request.source + ": /evaluation_points: missing or empty; the simplifier needs EPs");
-    if (!in.reference.empty() && in.reference.size() != in.evaluation_points.size() * in.row())
-        throw InputError(request.source + ": /reference: expected " + std::to_string(in.evaluation_points.size()) +
-                         " rows of " + std::to_string(in.row()) + " floats");
-    for (const auto p : in.pinned)
-        if (p >= n) throw InputError(request.source + ": /pinned: probe " + std::to_string(p) + " is out of range");
-    const auto check_finite = [&](const std::vector<glm::vec3>& v, const char* field) {
-        for (std::size_t i = 0; i < v.size(); ++i)
-            if (!std::isfinite(v[i].x) || !std::isfinite(v[i].y) || !std::isfinite(v[i].z))
-                throw InputError(request.source + ": /" + field + "/" + std::to_string(i) + ": coordinate is not finite");
-    };
-    check_finite(in.positions, "positions");
-    check_finite(in.evaluation_points, "evaluation_points");
-    const auto probes = coefficient_rows<E>(in.coefficients);
-    std::vector<std::uint32_t> ep_order(in.evaluation_points.size());
-    if (request.spatial_order) ep_order = probeplace::spatial_order(in.evaluation_points.data(), ep_order.size());
-    else for (std::uint32_t i = 0; i < ep_order.size(); ++i) ep_order[i] = i;
-    std::vector<glm::vec3> points(ep_order.size());
-    for (std::size_t i = 0; i < ep_order.size(); ++i) points[i] = in.evaluation_points[ep_order[i]];
+    const ProbeSet& in;
+    const SimplifyRequest& request;
+    std::size_t n = 0;
+    std::vector<Coefficients> probes;      ///< the input's coefficients
+    std::vector<std::uint32_t> ep_order;   ///< the training EPs' order (spatial_order)
+    std::vector<glm::vec3> points;         ///< the training EPs in that order
+    ConnectivityBuilder<C> builder;
+    C connectivity;                        ///< over every probe (the simplifier consumes it)
+    std::vector<Coefficients> reference;   ///< at `points`
+    M metric;
+    std::optional<M> validation_metric;
+    std::vector<std::uint8_t> pinned;
+    double setup_seconds = 0.0;
 
-    if constexpr (detail::has_set_visibility<C>::value)
-        if (in.visibility.size() != n * kVisibilityFloats)
-            throw InputError(request.source + ": /visibility: " + std::string(C::kName) + " needs " +
-                             std::to_string(kVisibilityFloats) + " floats per probe (" + std::to_string(n) + " probes), got " +
-                             std::to_string(in.visibility.size()));
-    ConnectivityBuilder<C> builder{&in.positions, &points, 0.0, request.connectivity.neighbours, &in.visibility};
-    std::vector<std::uint32_t> all(n);
-    for (std::uint32_t i = 0; i < n; ++i) all[i] = i;
-    C connectivity;
-    try {
-        builder(all, connectivity);
-    } catch (const InputError& e) {
-        throw InputError(request.source + ": /positions: " + e.what());
-    }
-    builder.keep_lattice_of(connectivity);
-    std::vector<Coefficients> reference;
-    if (in.reference.empty()) {
-        reference = interpolate_points<E>(connectivity, probes.data());
-    } else {
-        const auto rows = coefficient_rows<E>(in.reference);
-        for (const std::uint32_t e : ep_order) reference.push_back(rows[e]);
-    }
-    Metric<E> metric(request.metric);
-    metric.set_reference(reference.data(), reference.size());
+    SimplificationStage(const ProbeSet& input, const SimplifyRequest& r) : in(input), request(r), metric(r.metric) {
+        const auto t_setup = std::chrono::steady_clock::now();
+        n = in.positions.size();
+        if (in.evaluation_points.empty())
+            throw InputError(request.source + ": /evaluation_points: missing or empty; the simplifier needs EPs");
+        if (!in.reference.empty() && in.reference.size() != in.evaluation_points.size() * in.row())
+            throw InputError(request.source + ": /reference: expected " + std::to_string(in.evaluation_points.size()) +
+                             " rows of " + std::to_string(in.row()) + " floats");
+        for (const auto p : in.pinned)
+            if (p >= n) throw InputError(request.source + ": /pinned: probe " + std::to_string(p) + " is out of range");
+        const auto check_finite = [&](const std::vector<glm::vec3>& v, const char* field) {
+            for (std::size_t i = 0; i < v.size(); ++i)
+                if (!std::isfinite(v[i].x) || !std::isfinite(v[i].y) || !std::isfinite(v[i].z))
+                    throw InputError(request.source + ": /" + field + "/" + std::to_string(i) + ": coordinate is not finite");
+        };
+        check_finite(in.positions, "positions");
+        check_finite(in.evaluation_points, "evaluation_points");
+        probes = coefficient_rows<E>(in.coefficients);
+        ep_order.resize(in.evaluation_points.size());
+        if (request.spatial_order) ep_order = probeplace::spatial_order(in.evaluation_points.data(), ep_order.size());
+        else for (std::uint32_t i = 0; i < ep_order.size(); ++i) ep_order[i] = i;
+        points.resize(ep_order.size());
+        for (std::size_t i = 0; i < ep_order.size(); ++i) points[i] = in.evaluation_points[ep_order[i]];
 
-    // Validation EPs: measured, never optimised.
-    std::optional<Metric<E>> validation_metric;
-    if (request.validation) {
-        const ValidationPoints& v = *request.validation;
-        if (!v.reference.empty() && v.reference.size() != v.points.size() * in.row())
-            throw InputError(v.source + ": /reference: expected " + std::to_string(v.points.size()) + " rows of " +
-                             std::to_string(in.row()) + " floats");
-        std::vector<Coefficients> values;
-        if (v.reference.empty()) {
-            try {
-                values = interpolate_subset<E, C>(in.positions, all, probes, v.points, builder.lattice, builder.neighbours,
-                                                  builder.visibility);
-            } catch (const InputError& e) {
-                throw InputError(v.source + ": /points: " + e.what());
-            }
-        } else {
-            values = coefficient_rows<E>(v.reference);
+        if constexpr (detail::has_set_visibility<C>::value)
+            if (in.visibility.size() != n * kVisibilityFloats)
+                throw InputError(request.source + ": /visibility: " + std::string(C::kName) + " needs " +
+                                 std::to_string(kVisibilityFloats) + " floats per probe (" + std::to_string(n) + " probes), got " +
+                                 std::to_string(in.visibility.size()));
+        builder = ConnectivityBuilder<C>{&in.positions, &points, 0.0, request.connectivity.neighbours, &in.visibility};
+        std::vector<std::uint32_t> all(n);
+        for (std::uint32_t i = 0; i < n; ++i) all[i] = i;
+        try {
+            builder(all, connectivity);
+        } catch (const InputError& e) {
+            throw InputError(request.source + ": /positions: " + e.what());
         }
-        validation_metric.emplace(request.metric);
-        validation_metric->set_reference(values.data(), values.size());
-    }
-    std::vector<std::uint8_t> pinned(n, 0);
-    for (const auto p : in.pinned) pinned[p] = 1;
+        builder.keep_lattice_of(connectivity);
+        if (in.reference.empty()) {
+            reference = interpolate_points<E>(connectivity, probes.data());
+        } else {
+            const auto rows = coefficient_rows<E>(in.reference);
+            for (const std::uint32_t e : ep_order) reference.push_back(rows[e]);
+        }
+        metric.set_reference(reference.data(), reference.size());
 
-    SimplifyResult result;
-    result.threads = request.settings.pool ? request.settings.pool->size() : std::max(1u, request.settings.threads);
-    result.setup_seconds = seconds_since(t_setup);
-    const auto t_simplify = std::chrono::steady_clock::now();
-    if (request.strategy == Strategy::exhaustive) {
-        result.record = simplify_exhaustive<E, C>(builder, n, probes.data(), metric, request.settings, pinned.data());
-    } else {
-        Simplifier<E, C> simplifier(connectivity, probes.data(), metric, pinned.data());
-        result.record = simplifier.run(request.settings);
+        // Validation EPs: measured, never optimised.
+        if (request.validation) {
+            const ValidationPoints& v = *request.validation;
+            if (!v.reference.empty() && v.reference.size() != v.points.size() * in.row())
+                throw InputError(v.source + ": /reference: expected " + std::to_string(v.points.size()) + " rows of " +
+                                 std::to_string(in.row()) + " floats");
+            std::vector<Coefficients> values;
+            if (v.reference.empty()) {
+                try {
+                    values = interpolate_subset<E, C>(in.positions, all, probes, v.points, builder.lattice, builder.neighbours,
+                                                      builder.visibility);
+                } catch (const InputError& e) {
+                    throw InputError(v.source + ": /points: " + e.what());
+                }
+            } else {
+                values = coefficient_rows<E>(v.reference);
+            }
+            validation_metric.emplace(request.metric);
+            validation_metric->set_reference(values.data(), values.size());
+        }
+        pinned.assign(n, 0);
+        for (const auto p : in.pinned) pinned[p] = 1;
+        setup_seconds = seconds_since(t_setup);
     }
-    result.simplify_seconds = seconds_since(t_simplify);
 
-    const auto t_finish = std::chrono::steady_clock::now();
-    result.kept_ids = apply_prefix(result.record, result.record.order.size(), n);
-    const std::vector<std::uint32_t>& kept = result.kept_ids;
-    // The final connectivity is built over the kept probes alone: its ids are the output's.
-    C final_connectivity;
-    builder(kept, final_connectivity);
-    std::vector<Coefficients> kept_probes;
-    for (const auto i : kept) kept_probes.push_back(probes[i]);
-    result.error_percent = global_error<E>(final_connectivity, kept_probes.data(), metric);
-    if (validation_metric) {
-        const auto values = interpolate_subset<E, C>(in.positions, kept, probes, request.validation->points,
+    /// Runs the removal loop with `settings` (the request's, or a variant of them) once.
+    RemovalRecord simplify(const SimplifySettings& settings) {
+        if (request.strategy == Strategy::exhaustive)
+            return simplify_exhaustive<E, C>(builder, n, probes.data(), metric, settings, pinned.data());
+        Simplifier<E, C, M> simplifier(connectivity, probes.data(), metric, pinned.data());
+        return simplifier.run(settings);
+    }
+
+    /// The validation metric's error (percent) of `coefficients` (one per probe of `kept`).
+    double validation_error(const std::vector<std::uint32_t>& kept, const std::vector<Coefficients>& all_coefficients) const {
+        const auto values = interpolate_subset<E, C>(in.positions, kept, all_coefficients, request.validation->points,
                                                      builder.lattice, builder.neighbours, builder.visibility);
         CompensatedSum sum;
         for (std::size_t i = 0; i < values.size(); ++i) sum.add(validation_metric->point_error(i, values[i]));
-        result.validation_error_percent = validation_metric->to_percent(sum.value());
+        return validation_metric->to_percent(sum.value());
     }
-    result.epsilon = metric.epsilon();
-    result.lattice = builder.lattice;
-    result.reference_given = !in.reference.empty();
 
-    ProbeSet& out = result.kept;
-    out.encoding = in.encoding;
-    std::vector<std::uint32_t> new_index(n, kNone);
-    for (std::uint32_t i = 0; i < kept.size(); ++i) {
-        const std::uint32_t p = kept[i];
-        new_index[p] = i;
-        out.positions.push_back(in.positions[p]);
-        out.coefficients.insert(out.coefficients.end(), in.coefficients.begin() + p * in.row(),
-                                in.coefficients.begin() + (p + 1) * in.row());
-        out.source_indices.push_back(in.source_indices.empty() ? p : in.source_indices[p]);
-        if (!in.noise.empty()) out.noise.push_back(in.noise[p]);
-        if (!in.visibility.empty())
-            out.visibility.insert(out.visibility.end(), in.visibility.begin() + static_cast<std::ptrdiff_t>(p * kVisibilityFloats),
-                                  in.visibility.begin() + static_cast<std::ptrdiff_t>((p + 1) * kVisibilityFloats));
+    /// The result after the first `prefix` removals of `record`, with the kept probes'
+    /// coefficients from `coefficients` (one row per input probe; the input's when null).
+    SimplifyResult result(RemovalRecord record, std::size_t prefix, const std::vector<Coefficients>* coefficients = nullptr) const {
+        const auto t_finish = std::chrono::steady_clock::now();
+        const std::vector<Coefficients>& values = coefficients ? *coefficients : probes;
+        SimplifyResult result;
+        result.threads = request.settings.pool ? request.settings.pool->size() : std::max(1u, request.settings.threads);
+        result.setup_seconds = setup_seconds;
+        result.kept_ids = apply_prefix(record, prefix, n);
+        result.record = std::move(record);
+        const std::vector<std::uint32_t>& kept = result.kept_ids;
+        // The final connectivity is built over the kept probes alone: its ids are the output's.
+        C final_connectivity;
+        builder(kept, final_connectivity);
+        std::vector<Coefficients> kept_probes;
+        for (const auto i : kept) kept_probes.push_back(values[i]);
+        result.error_percent = global_error<E>(final_connectivity, kept_probes.data(), metric);
+        if (validation_metric) result.validation_error_percent = validation_error(kept, values);
+        result.epsilon = metric.epsilon();
+        result.lattice = builder.lattice;
+        result.reference_given = !in.reference.empty();
+
+        ProbeSet& out = result.kept;
+        out.encoding = in.encoding;
+        std::vector<std::uint32_t> new_index(n, kNone);
+        for (std::uint32_t i = 0; i < kept.size(); ++i) {
+            const std::uint32_t p = kept[i];
+            new_index[p] = i;
+            out.positions.push_back(in.positions[p]);
+            for (int k = 0; k < E::kCount; ++k)
+                for (int c = 0; c < 3; ++c) out.coefficients.push_back(values[p][k][c]);
+            out.source_indices.push_back(in.source_indices.empty() ? p : in.source_indices[p]);
+            if (!in.noise.empty()) out.noise.push_back(in.noise[p]);
+            if (!in.visibility.empty())
+                out.visibility.insert(out.visibility.end(), in.visibility.begin() + static_cast<std::ptrdiff_t>(p * kVisibilityFloats),
+                                      in.visibility.begin() + static_cast<std::ptrdiff_t>((p + 1) * kVisibilityFloats));
+        }
+        for (const auto p : in.pinned)
+            if (new_index[p] != kNone) out.pinned.push_back(new_index[p]);
+        if (request.keep_evaluation_points) {
+            out.evaluation_points = in.evaluation_points;
+            out.reference = in.reference;
+        }
+        if constexpr (connectivity_traits<C>::kTetrahedral) out.tetrahedra = final_connectivity.tetrahedra();
+        result.finish_seconds = seconds_since(t_finish);
+        return result;
     }
-    for (const auto p : in.pinned)
-        if (new_index[p] != kNone) out.pinned.push_back(new_index[p]);
-    if (request.keep_evaluation_points) {
-        out.evaluation_points = in.evaluation_points;
-        out.reference = in.reference;
-    }
-    if constexpr (connectivity_traits<C>::kTetrahedral) out.tetrahedra = final_connectivity.tetrahedra();
-    result.finish_seconds = seconds_since(t_finish);
+};
+
+template <class E, class C, class M>
+SimplifyResult simplify_probe_set(const ProbeSet& in, const SimplifyRequest& request) {
+    SimplificationStage<E, C, M> stage(in, request);
+    const auto t_simplify = std::chrono::steady_clock::now();
+    RemovalRecord record = stage.simplify(request.settings);
+    const double simplify_seconds = seconds_since(t_simplify);
+    const std::size_t removals = record.order.size();
+    SimplifyResult result = stage.result(std::move(record), removals);
+    result.simplify_seconds = simplify_seconds;
     return result;
 }
 }  // namespace detail
@@ -381,10 +421,13 @@ inline SimplifyResult simplify_probe_set(const ProbeSet& dense, const SimplifyRe
         throw InputError(request.source + ": /coefficients: expected " + std::to_string(dense.positions.size()) +
                          " rows of " + std::to_string(dense.row()) + " floats");
     return with_encoding(dense.encoding, [&](auto encoding) {
+        using E = typename decltype(encoding)::type;
         return with_connectivity(request.connectivity, [&](auto connectivity) {
-            using E = typename decltype(encoding)::type;
-            using C = typename decltype(connectivity)::type;
-            return detail::simplify_probe_set<E, C>(dense, request);
+            return with_metric<E>(request.norm, [&](auto metric) {
+                using C = typename decltype(connectivity)::type;
+                using M = typename decltype(metric)::type;
+                return detail::simplify_probe_set<E, C, M>(dense, request);
+            });
         });
     });
 }

@@ -81,14 +81,39 @@ struct MetricSettings {
     static constexpr int kMaxDirections = 1024;
 };
 
-/// The metric for encoding E. set_reference precomputes every reference sample once; after that
-/// point_error is allocation-free and thread-safe (const).
-template <class E>
-class Metric {
+/// How a sample's YCoCg differences become its error: the paper's absolute differences (L1,
+/// point 3 above), or their squares, for a root-mean-square relative error (L2).
+struct AbsoluteError {
+    static constexpr const char* kName = "l1";
+    static float combine(float inv, float wy, float dy, float wco, float dco, float wcg, float dcg) {
+        return inv * (wy * std::fabs(dy) + wco * std::fabs(dco) + wcg * std::fabs(dcg));
+    }
+    /// The mean of the samples' errors -> percent.
+    static double percent(double mean) { return 100.0 * mean; }
+};
+/// The squared (L2) metric: e2 = (wY dY^2 + wCo dCo^2 + wCg dCg^2) / ((wY + wCo + wCg) max(Y_r, eps)^2),
+/// the same weights and relative normalisation, and E2 = 100% * sqrt(mean of e2): the
+/// root-mean-square relative error. Still a sum over EPs (the root is taken in to_percent, a
+/// monotone map), so the simplifier updates it locally as it does the L1 metric. It is what the
+/// least-squares refit minimises; large errors weigh more than in L1.
+struct SquaredError {
+    static constexpr const char* kName = "l2";
+    static float combine(float inv, float wy, float dy, float wco, float dco, float wcg, float dcg) {
+        return inv * inv * (wy * dy * dy + wco * dco * dco + wcg * dcg * dcg);
+    }
+    static double percent(double mean) { return 100.0 * std::sqrt(std::max(mean, 0.0)); }
+};
+
+/// The YCoCg-weighted relative metric for encoding E with the norm N (AbsoluteError: the
+/// paper's, Metric<E>; SquaredError: SquaredMetric<E>). set_reference precomputes every
+/// reference sample once; after that point_error is allocation-free and thread-safe (const).
+template <class E, class Norm_ = AbsoluteError>
+class YCoCgMetric {
 public:
+    using Norm = Norm_;
     using Coefficients = typename E::Coefficients;
 
-    explicit Metric(const MetricSettings& settings = {}) : settings_(settings) {
+    explicit YCoCgMetric(const MetricSettings& settings = {}) : settings_(settings) {
         const MetricWeights& w = settings.weights;
         if (!(w.luminance >= 0 && w.co >= 0 && w.cg >= 0) || !(w.luminance + w.co + w.cg > 0))
             throw InputError("metric weights must be >= 0 with a positive sum, got " +
@@ -174,7 +199,7 @@ public:
 
     /// Converts a sum of point_error values over all EPs into the global error E in percent.
     double to_percent(double error_sum) const {
-        return points_ == 0 ? 0.0 : 100.0 * error_sum / static_cast<double>(points_ * samples_);
+        return points_ == 0 ? 0.0 : Norm::percent(error_sum / static_cast<double>(points_ * samples_));
     }
 
 private:
@@ -225,7 +250,7 @@ private:
         const float y = 0.25f * rr + 0.5f * gg + 0.25f * bb;
         const float co = 0.5f * rr - 0.5f * bb;
         const float cg = 0.5f * gg - 0.25f * rr - 0.25f * bb;
-        return inv * (wy * std::fabs(y - ry) + wco * std::fabs(co - rco) + wcg * std::fabs(cg - rcg));
+        return Norm::combine(inv, wy, y - ry, wco, co - rco, wcg, cg - rcg);
     }
 
     /// max(x, 0) on the bits (negative -> +0): compilers vectorise it without fast-math, unlike
@@ -256,6 +281,33 @@ private:
     double epsilon_ = 0;
     std::vector<float> reference_;  // per EP: Y[D], Co[D], Cg[D], 1/max(Y, eps)[D]
 };
+
+/// The paper's metric (L1); the Simplifier's default.
+template <class E>
+using Metric = YCoCgMetric<E, AbsoluteError>;
+/// The squared (L2) metric (SquaredError).
+template <class E>
+using SquaredMetric = YCoCgMetric<E, SquaredError>;
+
+/// The norm of a metric by name: "l1" (the paper's) or "l2". `option` names the setting in errors.
+enum class MetricNorm { l1, l2 };
+inline MetricNorm parse_metric_norm(const std::string& text, const std::string& option = "metric") {
+    if (text == "l1") return MetricNorm::l1;
+    if (text == "l2") return MetricNorm::l2;
+    throw InputError(option + ": expected l1 or l2, got \"" + text + "\"");
+}
+inline const char* to_string(MetricNorm n) { return n == MetricNorm::l1 ? "l1" : "l2"; }
+
+/// Calls f(MetricTag<M>{}) with the metric type of norm n for encoding E.
+template <class M>
+struct MetricTag {
+    using type = M;
+};
+template <class E, class F>
+decltype(auto) with_metric(MetricNorm n, F&& f) {
+    if (n == MetricNorm::l2) return f(MetricTag<SquaredMetric<E>>{});
+    return f(MetricTag<Metric<E>>{});
+}
 
 namespace detail {
 template <class M, class E, class = void>

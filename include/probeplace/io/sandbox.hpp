@@ -228,6 +228,14 @@ std::string decode_isolated(const std::string& path, const char* decoder, const 
         // handlers or static destructors of the parent's state run twice.
         ::close(fds[0]);
         for (const int s : {SIGINT, SIGTERM, SIGPIPE}) std::signal(s, SIG_DFL);
+        // A decoder that crashes dies at once: no crash handler inherited from the parent (a
+        // sanitizer's or a fuzzer's symbolises a stack for a second or more per crash, and
+        // writes artifacts for what is a refusal), and no core file.
+        for (const int s : {SIGABRT, SIGSEGV, SIGBUS, SIGFPE, SIGILL}) std::signal(s, SIG_DFL);
+        {
+            struct rlimit no_core {};
+            ::setrlimit(RLIMIT_CORE, &no_core);
+        }
         if (detail::kAddressSpaceLimitWorks && mapped > 0) {
             struct rlimit limit {};
             limit.rlim_cur = limit.rlim_max = static_cast<rlim_t>(mapped + memory);

@@ -402,7 +402,8 @@ PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path, const
 
 namespace vdb_detail {
 inline ProbeSet read_probe_set(const std::string& path) {
-    const openvdb::GridPtrVecPtr grids = vdb_detail::read_grids(path);
+    // read_probe_set_vdb, the only caller, checked the layout in its own process.
+    const openvdb::GridPtrVecPtr grids = vdb_detail::read_grids(path, /*checked=*/false);
     auto find = [&](const std::string& name) -> openvdb::points::PointDataGrid::ConstPtr {
         for (const auto& g : *grids)
             if (g->getName() == name) {
