@@ -4,7 +4,7 @@ find_package(CGAL CONFIG QUIET)
 # -O3 here (the build type's level elsewhere); -march=native comes with PROBEPLACE_NATIVE, as
 # for every own target: the library itself never requires it.
 add_executable(probeplace_benchmarks bench_main.cpp bench_encodings.cpp bench_delaunay.cpp bench_simplifier.cpp
-               bench_bake.cpp bench_placement.cpp bench_evaluation.cpp)
+               bench_bake.cpp bench_placement.cpp bench_evaluation.cpp bench_refit.cpp)
 target_link_libraries(probeplace_benchmarks PRIVATE probeplace::knn probeplace::refit probeplace::io probeplace::bake probeplace_vdb_compiled
                       benchmark::benchmark)
 target_compile_definitions(probeplace_benchmarks PRIVATE
