@@ -584,3 +584,28 @@ TEST(Run, VisibilityIsBakedWeightsTheSimplificationAndIsExported) {
     EXPECT_EQ(bad.code, 2);
     EXPECT_NE(bad.err.find("--visibility: unknown value \"maybe\""), std::string::npos) << bad.err;
 }
+
+// A glTF level runs directly, with the default volumes: the shared Cornell box converted by
+// assimp gives the dense set and the kept count that its OBJ, listed in a scene file, gives.
+TEST(Run, AGltfFileRunsDirectlyAsItsObjDoes) {
+    const std::string obj = std::string(PROBEPLACE_SHARED_SCENES_DIR) + "/cornell-box/CornellBox-Original.obj";
+    if (!std::ifstream(obj)) GTEST_SKIP() << "../shared/scenes is absent";
+    const std::string gltf = root() + "/cornell.gltf";
+    ASSERT_EQ(std::system(("assimp export " + obj + " " + gltf + " -fgltf2 > /dev/null 2>&1").c_str()), 0) << "assimp (assimp-utils)";
+    {
+        std::ofstream scene(root() + "/cornell_obj.json");
+        scene << R"({"meshes": [{"file": ")" << obj << R"("}]})";
+    }
+    const std::string args = " --spacing 0.3 --samples 128 --eps 300 --validation-eps 100 --seed 4 --out ";
+    const Result a = run(gltf + args + root() + "/from_gltf");
+    ASSERT_EQ(a.code, 0) << a.err;
+    const Result b = run(root() + "/cornell_obj.json" + args + root() + "/from_obj");
+    ASSERT_EQ(b.code, 0) << b.err;
+    const ProbeSet da = read_probe_set_vdb(root() + "/from_gltf/dense.vdb"), db = read_probe_set_vdb(root() + "/from_obj/dense.vdb");
+    ASSERT_EQ(da.positions.size(), db.positions.size());
+    for (std::size_t i = 0; i < da.positions.size(); ++i) EXPECT_LT(glm::distance(da.positions[i], db.positions[i]), 1e-4f) << i;
+    const json ra = json::parse(read_file(root() + "/from_gltf/report.json"));
+    const json rb = json::parse(read_file(root() + "/from_obj/report.json"));
+    EXPECT_EQ(ra["scene"], gltf);
+    EXPECT_EQ(ra["kept_probes"], rb["kept_probes"]);
+}

@@ -359,7 +359,7 @@ int main(int argc, char** argv) {
 
     RunOptions r;
     auto* run_cmd = app.add_subcommand("run", "the whole method: place, bake, scatter EPs, simplify, export to a folder");
-    run_cmd->add_option("scene", r.scene_file, "scene description (probeplace/scene@1 JSON)");
+    run_cmd->add_option("scene", r.scene_file, "scene description (probeplace/scene@1 JSON), or a mesh or glTF file (.obj .ply .off .stl .om .gltf .glb)");
     run_cmd->add_option("--builtin", r.builtin, "a built-in scene: cornell-box, two-rooms, courtyard");
     run_cmd->add_option("--out", r.out, "output folder")->required();
     run_cmd->add_option("--placement", r.placement, "dense placement: grid, jittered, poisson or user")->capture_default_str();

@@ -392,6 +392,62 @@ inline MeshLoadReport load_mesh_here(const std::string& path, const std::string&
 }
 }  // namespace detail
 
+namespace detail {
+/// A loader's result as bytes, for a decoder that runs in a child process (io/sandbox.hpp):
+/// the part's triangles, materials and lights, and the report.
+inline std::string encode_scene_part(const Scene& part, const MeshLoadReport& r) {
+    ByteWriter out;
+    out.values(part.vertices);
+    out.values(part.triangles);
+    out.values(part.triangle_material);
+    out.value(static_cast<std::uint64_t>(part.materials.size()));
+    for (const Material& m : part.materials) {
+        out.text(m.name);
+        out.value(m.albedo);
+        out.value(m.emission);
+    }
+    out.values(part.point_lights);
+    out.values(part.spot_lights);
+    out.values(part.sun_lights);
+    out.value(static_cast<std::uint64_t>(r.faces));
+    out.value(static_cast<std::uint64_t>(r.triangles));
+    out.value(static_cast<std::uint64_t>(r.warnings.size()));
+    for (const std::string& w : r.warnings) out.text(w);
+    return out.take();
+}
+
+/// Appends what encode_scene_part wrote to `scene` and returns the report.
+inline MeshLoadReport append_scene_part(const std::string& bytes, Scene& scene) {
+    ByteReader in(bytes);
+    const auto vertices = in.values<glm::vec3>();
+    const auto triangles = in.values<glm::uvec3>();
+    const auto materials_of = in.values<std::uint32_t>();
+    const std::uint32_t first_vertex = static_cast<std::uint32_t>(scene.vertices.size());
+    const std::uint32_t first_material = static_cast<std::uint32_t>(scene.materials.size());
+    const std::uint64_t materials = in.value<std::uint64_t>();
+    for (std::uint64_t i = 0; i < materials; ++i) {
+        Material m;
+        m.name = in.text();
+        m.albedo = in.value<glm::vec3>();
+        m.emission = in.value<glm::vec3>();
+        scene.add_material(m);
+    }
+    scene.vertices.insert(scene.vertices.end(), vertices.begin(), vertices.end());
+    for (std::size_t t = 0; t < triangles.size(); ++t)
+        scene.add_triangle(first_vertex + triangles[t].x, first_vertex + triangles[t].y, first_vertex + triangles[t].z,
+                           first_material + materials_of[t]);
+    for (const auto& l : in.values<PointLight>()) scene.point_lights.push_back(l);
+    for (const auto& l : in.values<SpotLight>()) scene.spot_lights.push_back(l);
+    for (const auto& l : in.values<SunLight>()) scene.sun_lights.push_back(l);
+    MeshLoadReport report;
+    report.faces = static_cast<std::size_t>(in.value<std::uint64_t>());
+    report.triangles = static_cast<std::size_t>(in.value<std::uint64_t>());
+    const std::uint64_t warnings = in.value<std::uint64_t>();
+    for (std::uint64_t i = 0; i < warnings; ++i) report.warnings.push_back(in.text());
+    return report;
+}
+}  // namespace detail
+
 /// Appends the mesh at `path` to `scene`, with positions mapped by `transform`. Throws FileError
 /// naming the file (and line, for OBJ) when the file is missing, malformed or has no faces.
 /// OpenMesh decodes the file in a child process under `limits` (see io/sandbox.hpp): a file
@@ -417,46 +473,9 @@ inline MeshLoadReport load_mesh(const std::string& path, Scene& scene, const glm
     const std::string bytes = decode_isolated(path, "OpenMesh", limits.with_format_bound(400.0), [&] {
         Scene part;
         const MeshLoadReport r = detail::load_mesh_here(path, ext, scan, off, part, transform);
-        detail::ByteWriter out;
-        out.values(part.vertices);
-        out.values(part.triangles);
-        out.values(part.triangle_material);
-        out.value(static_cast<std::uint64_t>(part.materials.size()));
-        for (const Material& m : part.materials) {
-            out.text(m.name);
-            out.value(m.albedo);
-            out.value(m.emission);
-        }
-        out.value(static_cast<std::uint64_t>(r.faces));
-        out.value(static_cast<std::uint64_t>(r.triangles));
-        out.value(static_cast<std::uint64_t>(r.warnings.size()));
-        for (const std::string& w : r.warnings) out.text(w);
-        return out.take();
+        return detail::encode_scene_part(part, r);
     });
-    detail::ByteReader in(bytes);
-    const auto vertices = in.values<glm::vec3>();
-    const auto triangles = in.values<glm::uvec3>();
-    const auto materials_of = in.values<std::uint32_t>();
-    const std::uint32_t first_vertex = static_cast<std::uint32_t>(scene.vertices.size());
-    const std::uint32_t first_material = static_cast<std::uint32_t>(scene.materials.size());
-    const std::uint64_t materials = in.value<std::uint64_t>();
-    for (std::uint64_t i = 0; i < materials; ++i) {
-        Material m;
-        m.name = in.text();
-        m.albedo = in.value<glm::vec3>();
-        m.emission = in.value<glm::vec3>();
-        scene.add_material(m);
-    }
-    scene.vertices.insert(scene.vertices.end(), vertices.begin(), vertices.end());
-    for (std::size_t t = 0; t < triangles.size(); ++t)
-        scene.add_triangle(first_vertex + triangles[t].x, first_vertex + triangles[t].y, first_vertex + triangles[t].z,
-                           first_material + materials_of[t]);
-    MeshLoadReport report;
-    report.faces = static_cast<std::size_t>(in.value<std::uint64_t>());
-    report.triangles = static_cast<std::size_t>(in.value<std::uint64_t>());
-    const std::uint64_t warnings = in.value<std::uint64_t>();
-    for (std::uint64_t i = 0; i < warnings; ++i) report.warnings.push_back(in.text());
-    return report;
+    return detail::append_scene_part(bytes, scene);
 }
 
 }  // namespace probeplace

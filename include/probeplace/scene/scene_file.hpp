@@ -16,6 +16,7 @@
 
 #include "probeplace/io/probe_set.hpp"
 #include "probeplace/scene/builtin.hpp"
+#include "probeplace/scene/gltf_loader.hpp"
 #include "probeplace/scene/mesh_loader.hpp"
 #include "probeplace/scene/scene.hpp"
 
@@ -160,6 +161,21 @@ inline void parse_bake_settings(const JsonReader& r, const nlohmann::json& b, co
 
 }  // namespace detail
 
+/// Whether `path` names a mesh or glTF file (by its extension) rather than a scene description.
+inline bool is_mesh_file(const std::string& path) {
+    const std::string ext = detail::lower_extension(path);
+    return ext == "obj" || ext == "ply" || ext == "off" || ext == "stl" || ext == "om" || ext == "gltf" || ext == "glb";
+}
+
+/// Appends a mesh file to `scene`: glTF (`.gltf`, `.glb`) through load_gltf, every other format
+/// through load_mesh.
+inline MeshLoadReport load_scene_mesh(const std::string& path, Scene& scene, const glm::mat4& transform = glm::mat4(1.0f),
+                                      const DecodeLimits& limits = {}) {
+    const std::string ext = detail::lower_extension(path);
+    if (ext == "gltf" || ext == "glb") return load_gltf(path, scene, transform, limits);
+    return load_mesh(path, scene, transform, limits);
+}
+
 /// Parses a scene description. `file` names it in errors; mesh paths are relative to `folder`.
 inline LoadedScene parse_scene(const std::string& text, const std::string& file, const std::string& folder,
                                const DecodeLimits& limits = {}) {
@@ -196,7 +212,7 @@ inline LoadedScene parse_scene(const std::string& text, const std::string& file,
             const glm::mat4 transform =
                 detail::mesh_transform(r, m, p) * glm::scale(glm::mat4(1.0f), glm::vec3(unit_scale));
             try {
-                auto report = load_mesh(path, s, transform, limits);
+                auto report = load_scene_mesh(path, s, transform, limits);
                 for (auto& w : report.warnings) out.warnings.push_back(std::move(w));
             } catch (const FileError& e) {
                 throw FileError(file + ": " + p + "/file: " + e.what());
@@ -242,9 +258,20 @@ inline LoadedScene parse_scene(const std::string& text, const std::string& file,
     return out;
 }
 
-/// Reads a scene description file (see parse_scene).
+/// Reads a scene description file (see parse_scene), or a mesh or glTF file given alone (a
+/// scene of that file, with its own lights and emission, and the default volumes).
 inline LoadedScene read_scene(const std::string& path, const DecodeLimits& limits = {}) {
-    return parse_scene(read_file(path), path, detail::folder_of(path), limits);
+    if (!is_mesh_file(path)) return parse_scene(read_file(path), path, detail::folder_of(path), limits);
+    LoadedScene out;
+    out.scene.name = path;
+    MeshLoadReport report = load_scene_mesh(path, out.scene, glm::mat4(1.0f), limits);
+    out.warnings = std::move(report.warnings);
+    bool emits = false;
+    for (const Material& m : out.scene.materials) emits = emits || m.emission != glm::vec3(0.0f);
+    if (!emits && out.scene.point_lights.empty() && out.scene.spot_lights.empty() && out.scene.sun_lights.empty())
+        out.warnings.push_back(path + ": holds no light and no emission, so the bake is black; give lights or a sky in a "
+                               "scene file (docs/scene.md)");
+    return out;
 }
 
 }  // namespace probeplace
