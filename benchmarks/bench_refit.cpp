@@ -5,7 +5,8 @@
 //   regulariser's choice) and 3,000 held-out test EPs (the figures), DC-only SH3, luminance,
 //   five fields. At 50%, 25%, 10% and 5% kept: the test-EP error of greedy removal and of greedy
 //   plus refit, each over the mean of five random subsets of the same count (corners included).
-//   Limits: refit/random <= 0.5 at every fraction, refit/greedy <= 0.7 at 10% and below. At the
+//   Limits: refit/random <= 0.5 at every fraction, refit/greedy <= 0.7 at 10% and below (also
+//   with 200 trial swaps before the refit: swaps+refit). At the
 //   3% tolerance: the kept counts of greedy and of refit-aware stopping (goal: 25% fewer).
 // - Refit_Scale: the 1e5-probe scale case of Simplify_Scale (50x40x50 grid, 2e5 EPs, SH3,
 //   Delaunay, down to 10%), refit of the kept set. Limit: refit_s <= simplify_s; peak memory.
@@ -81,13 +82,16 @@ double error_at(const ProbeSet& s, const std::vector<std::uint32_t>& ids, const 
 
 void Refit_RandomFields(benchmark::State& state) {
     const std::vector<double> fractions = {0.5, 0.25, 0.1, 0.05};
-    std::vector<double> greedy_ratio(fractions.size()), refit_ratio(fractions.size()), refit_greedy(fractions.size());
+    std::vector<double> greedy_ratio(fractions.size()), refit_ratio(fractions.size()), refit_greedy(fractions.size()),
+        swap_ratio(fractions.size()), swap_greedy(fractions.size());
     double greedy_count = 0, refit_count = 0;
     const int fields = 5;
     for (auto _ : state) {
         std::fill(greedy_ratio.begin(), greedy_ratio.end(), 0.0);
         std::fill(refit_ratio.begin(), refit_ratio.end(), 0.0);
         std::fill(refit_greedy.begin(), refit_greedy.end(), 0.0);
+        std::fill(swap_ratio.begin(), swap_ratio.end(), 0.0);
+        std::fill(swap_greedy.begin(), swap_greedy.end(), 0.0);
         greedy_count = refit_count = 0;
         for (int f = 0; f < fields; ++f) {
             std::mt19937 rng(100 + f);
@@ -110,12 +114,19 @@ void Refit_RandomFields(benchmark::State& state) {
                 q.settings.tolerance_percent = -1;
                 q.settings.target_fraction = fractions[i];
                 const RefitResult r = simplify_and_refit(s, q);
+                RefitSettings with_swaps;
+                with_swaps.swap_trials = 200;
+                const RefitResult w = simplify_and_refit(s, q, with_swaps);
                 const std::size_t k = r.result.kept_ids.size();
-                auto refit = baked;
-                const auto written = coefficient_rows<SH3>(r.result.kept.coefficients);
-                for (std::size_t j = 0; j < k; ++j) refit[r.result.kept_ids[j]] = written[j];
+                const auto written_by = [&](const RefitResult& x) {
+                    auto all = baked;
+                    const auto written = coefficient_rows<SH3>(x.result.kept.coefficients);
+                    for (std::size_t j = 0; j < x.result.kept_ids.size(); ++j) all[x.result.kept_ids[j]] = written[j];
+                    return all;
+                };
                 const double e_greedy = error_at(s, r.result.kept_ids, baked, test, truth);
-                const double e_refit = error_at(s, r.result.kept_ids, refit, test, truth);
+                const double e_refit = error_at(s, r.result.kept_ids, written_by(r), test, truth);
+                const double e_swap = error_at(s, w.result.kept_ids, written_by(w), test, truth);
                 double e_random = 0;
                 for (int d = 0; d < 5; ++d) {
                     std::vector<std::uint32_t> pick;
@@ -129,6 +140,8 @@ void Refit_RandomFields(benchmark::State& state) {
                 greedy_ratio[i] += e_greedy / e_random / fields;
                 refit_ratio[i] += e_refit / e_random / fields;
                 refit_greedy[i] += e_refit / e_greedy / fields;
+                swap_ratio[i] += e_swap / e_random / fields;
+                swap_greedy[i] += e_swap / e_greedy / fields;
             }
             q.settings.target_fraction = 0;
             q.settings.tolerance_percent = 3.0;
@@ -142,6 +155,8 @@ void Refit_RandomFields(benchmark::State& state) {
         state.counters["greedy/random@" + pct] = greedy_ratio[i];
         state.counters["refit/random@" + pct] = refit_ratio[i];
         state.counters["refit/greedy@" + pct] = refit_greedy[i];
+        state.counters["swaps+refit/random@" + pct] = swap_ratio[i];
+        state.counters["swaps+refit/greedy@" + pct] = swap_greedy[i];
     }
     state.counters["kept@3%_greedy"] = greedy_count;
     state.counters["kept@3%_refit"] = refit_count;

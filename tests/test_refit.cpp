@@ -225,3 +225,47 @@ TEST(Refit, TheSameBitsForAnyThreadCount) {
     EXPECT_EQ(one.result.kept.coefficients, three.result.kept.coefficients);
     EXPECT_EQ(one.refit.regulariser, three.refit.regulariser);
 }
+
+// Swap refinement: the count stays, the training error (baked, recomputed here from scratch)
+// does not rise, every accepted swap takes out a kept probe and puts in a removed one, pinned
+// probes stay, and the result is the same for any thread count.
+TEST(Refit, SwapsKeepTheCountLowerTheErrorAndLeavePinnedProbes) {
+    ProbeSet s = affine_set(0.1f, 5, 0.4f);
+    s.pinned = {0, 62};
+    SimplifyRequest q = fixed_count(30);
+    RefitSettings rs;
+    rs.swap_trials = 300;
+    const RefitResult r = simplify_and_refit(s, q, rs);
+    const SimplifyResult greedy = simplify_probe_set(s, q);
+    ASSERT_EQ(r.result.kept_ids.size(), 30u);
+    const SwapReport& w = r.refit.swaps;
+    EXPECT_GT(w.trials, 0u);
+    EXPECT_LE(w.trials, 300u);
+    EXPECT_LE(w.error_after, w.error_before);
+    EXPECT_NEAR(w.error_before, greedy.error_percent, 1e-9);
+    // The swapped set, measured from scratch with baked coefficients.
+    std::vector<std::uint32_t> kept = greedy.kept_ids;
+    for (const auto& [out, in] : w.swaps) {
+        auto it = std::find(kept.begin(), kept.end(), out);
+        ASSERT_NE(it, kept.end()) << out;
+        ASSERT_EQ(std::find(kept.begin(), kept.end(), in), kept.end()) << in;
+        *it = in;
+        EXPECT_NE(out, 0u);
+        EXPECT_NE(out, 62u);
+    }
+    std::sort(kept.begin(), kept.end());
+    EXPECT_EQ(kept, r.result.kept_ids);
+    Metric<SH2> m(q.metric);
+    const auto reference = coefficient_rows<SH2>(s.reference);
+    m.set_reference(reference.data(), reference.size());
+    const auto values = interpolate_subset<SH2, DelaunayConnectivity>(s.positions, kept, coefficient_rows<SH2>(s.coefficients),
+                                                                      s.evaluation_points, r.result.lattice, 0);
+    double sum = 0;
+    for (std::size_t i = 0; i < values.size(); ++i) sum += m.point_error(i, values[i]);
+    EXPECT_NEAR(m.to_percent(sum), w.error_after, 1e-6);
+    for (const std::uint32_t p : {0u, 62u}) EXPECT_TRUE(std::binary_search(kept.begin(), kept.end(), p));
+    q.settings.threads = 3;
+    const RefitResult again = simplify_and_refit(s, q, rs);
+    EXPECT_EQ(again.result.kept_ids, r.result.kept_ids);
+    EXPECT_EQ(again.result.kept.coefficients, r.result.kept.coefficients);
+}

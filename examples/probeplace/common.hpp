@@ -30,6 +30,7 @@ struct Options {
     std::string criterion = "luminance", weights, quantity = "irradiance", directions = "32";
     std::string metric = "l1";  // l1 (the paper's) | l2
     bool refit = false;         // least-squares refit and refit-aware stopping (refit.hpp)
+    std::size_t swaps = 0;      // --refit: the swap refinement's trial budget (0: none)
     std::size_t target_count = 0;
     double target_fraction = 0.0, tolerance = 3.0;
     std::string connectivity = "delaunay", strategy = "queue", mode = "eager";
@@ -199,7 +200,10 @@ inline json refit_report(const pp::RefitReport& f) {
             {"fallback_probes", f.fallback},
             {"fallback_reason", f.fallback_reason},
             {"solves", f.refits},
-            {"seconds", f.seconds}};
+            {"seconds", f.seconds},
+            {"swaps", {{"trials", f.swaps.trials}, {"accepted", f.swaps.accepted},
+                       {"training_error_percent", {{"before", f.swaps.error_before}, {"after", f.swaps.error_after}}},
+                       {"seconds", f.swaps.seconds}, {"pairs", f.swaps.swaps}}}};
 }
 
 class Progress {
@@ -241,6 +245,7 @@ struct RunOptions {
     std::string encoding = "sh3", connectivity = "delaunay", criterion = "luminance";
     std::string metric = "l1";          // l1 (the paper's) | l2
     bool refit = false;                 // least-squares refit and refit-aware stopping
+    std::size_t swaps = 0;              // --refit: the swap refinement's trial budget (0: none)
     std::size_t target_count = 0;
     double target_fraction = 0.0, tolerance = 3.0;
     std::string reference = "dense";    // dense | ground-truth

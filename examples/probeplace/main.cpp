@@ -57,10 +57,13 @@ int simplify(const Options& o, const pp::ProbeSet& in, double read_seconds, pp::
         q.validation = pp::ValidationPoints{std::move(v.points), std::move(v.reference), o.validation};
     }
     std::optional<pp::RefitResult> refit;
+    if (o.swaps > 0 && !o.refit) throw pp::InputError("--swaps: has no effect without --refit (the swaps are part of it)");
     if (o.refit) {
         if (o.strategy == "exhaustive")
             throw pp::InputError("--refit: works with --strategy queue, not exhaustive (a reference implementation)");
-        refit = pp::simplify_and_refit(in, q);
+        pp::RefitSettings rs;
+        rs.swap_trials = o.swaps;
+        refit = pp::simplify_and_refit(in, q, rs);
     }
     const pp::SimplifyResult r = refit ? refit->result : pp::simplify_probe_set(in, q);
     progress.done();
@@ -330,6 +333,7 @@ int main(int argc, char** argv) {
     simplify_cmd->add_option("--strategy", o.strategy, "queue or exhaustive")->capture_default_str();
     simplify_cmd->add_option("--metric", o.metric, "l1 (the paper's) or l2 (root-mean-square relative error)")->capture_default_str();
     simplify_cmd->add_flag("--refit", o.refit, "least-squares refit of the kept coefficients; with a tolerance, the smallest count whose refit error holds it");
+    simplify_cmd->add_option("--swaps", o.swaps, "with --refit: trial swaps of a kept probe for a removed neighbour (0: none)")->check(integer_in(0, 100000000));
     CLI::Option* mode = simplify_cmd->add_option("--mode", o.mode, "eager or lazy (queue strategy)")->capture_default_str();
     CLI::Option* threads = simplify_cmd->add_option("--threads", o.threads, "worker threads (0: all cores; queue strategy)")
                                ->capture_default_str()->check(integer_in(0, kMaxThreads));
@@ -396,6 +400,7 @@ int main(int argc, char** argv) {
     run_cmd->add_option("--criterion", r.criterion, "luminance or chrominance")->capture_default_str();
     run_cmd->add_option("--metric", r.metric, "l1 (the paper's) or l2 (root-mean-square relative error)")->capture_default_str();
     run_cmd->add_flag("--refit", r.refit, "least-squares refit of the kept coefficients; with a tolerance, the smallest count whose refit error holds it");
+    run_cmd->add_option("--swaps", r.swaps, "with --refit: trial swaps of a kept probe for a removed neighbour (0: none)")->check(integer_in(0, 100000000));
     auto* run_count = run_cmd->add_option("--target-count", r.target_count, "stop when this many probes remain")->check(integer_in(1, kMaxCount));
     run_cmd->add_option("--target-fraction", r.target_fraction, "stop at this fraction of the dense set")->excludes(run_count)->check(number_in(0, 1, true));
     run_cmd->add_option("--tolerance", r.tolerance, "maximum error in percent (negative: none)")->capture_default_str()->check(number_in(-kHuge, kHuge));

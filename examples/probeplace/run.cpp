@@ -251,7 +251,9 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     if (o.refit) {
         stages.begin("refit");
         q.spatial_order = true;  // the gate's added EPs break the scatter's order
-        refit = pp::simplify_and_refit(s.dense, q);
+        pp::RefitSettings rs;
+        rs.swap_trials = o.swaps;
+        refit = pp::simplify_and_refit(s.dense, q, rs);
         stages.end();
     }
     const pp::SimplifyResult& r = refit ? refit->result : gated.result;

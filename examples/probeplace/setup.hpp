@@ -224,6 +224,8 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
                              " (it is for --ep-source walkable)");
     if (!o.walkable_band.empty()) walkable_band(o);
     run_metric(o);  // checks --criterion early
+    pp::parse_metric_norm(o.metric, "--metric");  // and --metric and --swaps, before the bake
+    if (o.swaps > 0 && !o.refit) throw pp::InputError("--swaps: has no effect without --refit (the swaps are part of it)");
     connectivity_choice(o);  // and --connectivity with --visibility, before hours of baking
     // The output folder must exist (or be creatable) and be writable before hours of baking.
     ::mkdir(o.out.c_str(), 0777);

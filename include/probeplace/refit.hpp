@@ -37,9 +37,11 @@
 #include <Eigen/SparseCholesky>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -62,6 +64,18 @@ struct RefitSettings {
     std::vector<double> regularisers = {1e-3, 1e-2, 1e-1, 1.0};
     double default_regulariser = 1e-2;  ///< without validation EPs
     int reweighting_iterations = 3;     ///< IRLS rounds towards L1 (0: plain least squares)
+    /// Swap refinement before the refit: at most this many trial swaps (0: none). Each trial
+    /// rebuilds the kept set's connectivity and measures it from scratch.
+    std::size_t swap_trials = 0;
+    int swap_candidates = 2;            ///< removed probes tried per kept probe (the nearest)
+};
+
+/// What the swap refinement did (report@1 "refit.swaps").
+struct SwapReport {
+    std::size_t trials = 0, accepted = 0;
+    double error_before = 0.0, error_after = 0.0;  ///< training error, baked coefficients
+    double seconds = 0.0;
+    std::vector<std::array<std::uint32_t, 2>> swaps;  ///< (kept probe taken out, removed probe put in), input indices
 };
 
 /// What the refit did (report@1 "refit").
@@ -80,7 +94,8 @@ struct RefitReport {
     std::size_t fallback = 0;           ///< probes given their baked values after a failed solve
     std::string fallback_reason;        ///< empty, or why the solve failed
     std::size_t refits = 0;             ///< least-squares solves done
-    double seconds = 0.0;               ///< the refit stage (search included), not the simplification
+    double seconds = 0.0;               ///< the refit stage (search and swaps included), not the simplification
+    SwapReport swaps;
 };
 
 /// What simplify_and_refit returns: the kept set (with refit coefficients) and the report.
@@ -305,6 +320,90 @@ RefitChoice<typename E::Coefficients> choose_refit(const KeptRefit<E, C, M>& fit
     return best;
 }
 
+/// Swap refinement: a local search that replaces a kept probe by one of the removed probes
+/// nearest to it when the training error (baked coefficients, measured from scratch) falls.
+/// Kept probes are tried in order of the error of the EPs they influence (weight times error),
+/// highest first, a pass at a time; pinned probes and probes the connectivity cannot remove
+/// (hull corners) stay. Ends when a pass accepts nothing or `trials` are spent. Deterministic:
+/// the order depends only on the state.
+template <class E, class C, class M>
+std::vector<std::uint32_t> swap_refine(const SimplificationStage<E, C, M>& stage, std::vector<std::uint32_t> kept,
+                                       const RefitSettings& settings, SwapReport& report) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<char> in_set(stage.n, 0);
+    for (const auto p : kept) in_set[p] = 1;
+    auto current = std::make_unique<C>();  // connectivities are not assignable: owned by pointer
+    stage.builder(kept, *current);
+    const auto measure = [&](const C& c, const std::vector<std::uint32_t>& ids) {
+        std::vector<typename E::Coefficients> local;
+        local.reserve(ids.size());
+        for (const auto i : ids) local.push_back(stage.probes[i]);
+        return global_error<E>(c, local.data(), stage.metric);
+    };
+    double error = measure(*current, kept);
+    report.error_before = error;
+    bool improved = true;
+    while (improved && report.trials < settings.swap_trials) {
+        improved = false;
+        // Each kept probe's share of the EP error: the EP's error times the probe's weight.
+        std::vector<double> share(kept.size(), 0.0);
+        {
+            std::vector<typename E::Coefficients> local;
+            for (const auto i : kept) local.push_back(stage.probes[i]);
+            typename E::Coefficients c;
+            const int slots = influence_count(*current);
+            for (std::size_t e = 0; e < current->point_count(); ++e) {
+                const std::uint32_t* ids = current->influence_probes(e);
+                const float* w = current->influence_weights(e);
+                blend_influences<E, C>(local.data(), ids, w, c, slots);
+                const double err = stage.metric.point_error(e, c);
+                for (int a = 0; a < slots; ++a)
+                    if (ids[a] != kNone) share[ids[a]] += double(w[a]) * err;
+            }
+        }
+        std::vector<std::uint32_t> order(kept.size());
+        for (std::uint32_t i = 0; i < order.size(); ++i) order[i] = i;
+        std::stable_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) { return share[a] > share[b]; });
+        for (const std::uint32_t local : order) {
+            if (report.trials >= settings.swap_trials) break;
+            if (local >= kept.size()) continue;
+            const std::uint32_t out = kept[local];
+            if (stage.pinned[out] || !current->removable(local)) continue;
+            // The removed probes nearest to it (ties by index).
+            std::vector<std::pair<float, std::uint32_t>> near;
+            for (std::uint32_t p = 0; p < stage.n; ++p)
+                if (!in_set[p]) near.emplace_back(glm::distance(stage.in.positions[p], stage.in.positions[out]), p);
+            const std::size_t take = std::min<std::size_t>(near.size(), std::size_t(std::max(1, settings.swap_candidates)));
+            std::partial_sort(near.begin(), near.begin() + std::ptrdiff_t(take), near.end());
+            for (std::size_t c = 0; c < take && report.trials < settings.swap_trials; ++c) {
+                const std::uint32_t in = near[c].second;
+                std::vector<std::uint32_t> trial = kept;
+                trial.erase(std::find(trial.begin(), trial.end(), out));
+                trial.insert(std::lower_bound(trial.begin(), trial.end(), in), in);
+                ++report.trials;
+                auto built = std::make_unique<C>();
+                stage.builder(trial, *built);
+                const double e = measure(*built, trial);
+                if (e < error * (1.0 - 1e-9)) {
+                    in_set[out] = 0;
+                    in_set[in] = 1;
+                    kept = std::move(trial);
+                    current = std::move(built);
+                    error = e;
+                    ++report.accepted;
+                    report.swaps.push_back({out, in});
+                    improved = true;
+                    break;
+                }
+            }
+            if (improved) break;  // the order and the shares belong to the old state: a new pass
+        }
+    }
+    report.error_after = error;
+    report.seconds = seconds_since(t0);
+    return kept;
+}
+
 template <class E, class C, class M>
 RefitResult simplify_and_refit(const ProbeSet& in, const SimplifyRequest& request, const RefitSettings& settings) {
     using Coefficients = typename E::Coefficients;
@@ -368,8 +467,31 @@ RefitResult simplify_and_refit(const ProbeSet& in, const SimplifyRequest& reques
         report.training_before = report.training_greedy;
         report.validation_before = report.validation_greedy;
     }
+    // Swap refinement at the chosen count, then the refit once more on the refined set (kept
+    // only if it still holds the tolerance and measures no worse than the unswapped refit).
+    std::vector<std::uint32_t> kept = apply_prefix(record, prefix, stage.n);
+    if (settings.swap_trials > 0) {
+        std::vector<std::uint32_t> swapped = swap_refine(stage, kept, settings, report.swaps);
+        if (report.swaps.accepted > 0) {
+            KeptRefit<E, C, M> fit(stage, swapped);
+            RefitChoice<Coefficients> c;
+            c.alpha = chosen.alpha;
+            c.reweighted = chosen.reweighted;
+            c.x = refit_holds ? fit.solve(chosen.alpha, chosen.reweighted ? settings.reweighting_iterations : 0, report)
+                              : fit.baked();
+            c.training = fit.training_error(c.x);
+            const double unswapped = refit_holds ? chosen.training : report.training_before;
+            if (c.training <= unswapped && (!search || c.training <= tolerance)) {
+                kept = std::move(swapped);
+                chosen = std::move(c);
+            } else {
+                report.swaps.swaps.clear();
+                report.swaps.accepted = 0;
+                report.swaps.error_after = report.swaps.error_before;
+            }
+        }
+    }
     // The kept set's coefficients: refit, or baked where the refit did not hold.
-    const std::vector<std::uint32_t> kept = apply_prefix(record, prefix, stage.n);
     std::vector<Coefficients> all = stage.probes;
     if (refit_holds)
         for (std::size_t i = 0; i < kept.size(); ++i) all[kept[i]] = chosen.x[i];
@@ -394,7 +516,7 @@ RefitResult simplify_and_refit(const ProbeSet& in, const SimplifyRequest& reques
     record.error_after.resize(prefix);
     if (search) record.stop = StopReason::tolerance;
     report.seconds = seconds_since(t_refit);
-    RefitResult out{stage.result(std::move(record), prefix, &all), report};
+    RefitResult out{stage.result(std::move(record), prefix, &all, &kept), report};
     out.result.simplify_seconds = simplify_seconds;
     out.refit.training_after = out.result.error_percent;
     out.refit.validation_after = out.result.validation_error_percent;

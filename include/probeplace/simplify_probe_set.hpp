@@ -346,15 +346,28 @@ struct SimplificationStage {
         return validation_metric->to_percent(sum.value());
     }
 
+    /// The training error (percent, this stage's metric) of the probes `kept` (ascending) with
+    /// coefficients `values` (one per input probe).
+    double kept_error(const std::vector<std::uint32_t>& kept, const std::vector<Coefficients>& values) const {
+        C c;
+        builder(kept, c);
+        std::vector<Coefficients> local;
+        local.reserve(kept.size());
+        for (const auto i : kept) local.push_back(values[i]);
+        return global_error<E>(c, local.data(), metric);
+    }
+
     /// The result after the first `prefix` removals of `record`, with the kept probes'
-    /// coefficients from `coefficients` (one row per input probe; the input's when null).
-    SimplifyResult result(RemovalRecord record, std::size_t prefix, const std::vector<Coefficients>* coefficients = nullptr) const {
+    /// coefficients from `coefficients` (one row per input probe; the input's when null). `kept`
+    /// (ascending), when given, replaces the prefix's kept set (a set refined by swaps).
+    SimplifyResult result(RemovalRecord record, std::size_t prefix, const std::vector<Coefficients>* coefficients = nullptr,
+                          const std::vector<std::uint32_t>* kept_override = nullptr) const {
         const auto t_finish = std::chrono::steady_clock::now();
         const std::vector<Coefficients>& values = coefficients ? *coefficients : probes;
         SimplifyResult result;
         result.threads = request.settings.pool ? request.settings.pool->size() : std::max(1u, request.settings.threads);
         result.setup_seconds = setup_seconds;
-        result.kept_ids = apply_prefix(record, prefix, n);
+        result.kept_ids = kept_override ? *kept_override : apply_prefix(record, prefix, n);
         result.record = std::move(record);
         const std::vector<std::uint32_t>& kept = result.kept_ids;
         // The final connectivity is built over the kept probes alone: its ids are the output's.
