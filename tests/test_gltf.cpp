@@ -38,9 +38,10 @@ std::string folder() {
 
 /// The folder goes when the tests end (the converted Sponza is 10 MB).
 struct RemoveFolder {
+    std::string path = folder();  // its own copy: folder()'s static is gone by the time this goes
     ~RemoveFolder() {
         std::error_code ignored;
-        std::filesystem::remove_all(folder(), ignored);
+        std::filesystem::remove_all(path, ignored);
     }
 } remove_folder;
 

@@ -414,8 +414,16 @@ TEST(Hostile, OffFaceCountsPastTheFileAreRefusedBeforeOpenMesh) {
     write("face_count.json", R"({"meshes": [{"file": "face_count.off"}]})");
     write("face_big.off", "OFF\n3 1 0\n# comment\n0 0 0\n1 0 0\n\n0 1 0\n3000000 0 1 2\n");
     write("face_big.json", R"({"meshes": [{"file": "face_big.off"}]})");
+    // Found by the long fuzz run of the mesh reader (the finding's first byte picks OFF): a fourth
+    // token on the counts line, which OpenMesh takes as a face of 2^32 - 1 vertices.
+    write("negative.off", read_file(std::string(PROBEPLACE_FINDINGS_DIR) + "/mesh-off-negative-face-count-oom").substr(1));
+    write("negative.json", R"({"meshes": [{"file": "negative.off"}]})");
+    write("negative_face.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n-3 0 1 2\n");
+    write("negative_face.json", R"({"meshes": [{"file": "negative_face.off"}]})");
     const std::string run = "run --out " + at("out") + " ";
     refused({
+        {"a fourth token on the counts line", run + at("negative.json"), "negative.off: the OFF counts line holds more than the vertex, face and edge counts: '-1b'"},
+        {"a negative face vertex count", run + at("negative_face.json"), "negative_face.off: line 6: a face's vertex count is negative: '-3 0 1 2'"},
         {"30-digit face count", run + at("face_count.json"), "face_count.off: line 6: a face of 333333333333333333333333333333 vertices, more than the"},
         {"face count past the file", run + at("face_big.json"), "face_big.off: line 8: a face of 3000000 vertices"},
     });

@@ -529,22 +529,11 @@ RefitResult simplify_and_refit(const ProbeSet& in, const SimplifyRequest& reques
 /// (see the file comment). The result's kept set carries the refit coefficients; its record
 /// ends at the chosen count.
 inline RefitResult simplify_and_refit(const ProbeSet& dense, const SimplifyRequest& request, const RefitSettings& settings = {}) {
-    if (dense.count() == 0)
-        throw InputError(request.source + ": /encoding: unknown encoding \"" + dense.encoding + "\"");
-    if (dense.coefficients.size() != dense.positions.size() * dense.row())
-        throw InputError(request.source + ": /coefficients: expected " + std::to_string(dense.positions.size()) +
-                         " rows of " + std::to_string(dense.row()) + " floats");
     if (request.strategy == Strategy::exhaustive)
         throw InputError("--refit: works with the queue strategy, not --strategy exhaustive (a reference implementation)");
-    return with_encoding(dense.encoding, [&](auto encoding) {
-        using E = typename decltype(encoding)::type;
-        return with_connectivity(request.connectivity, [&](auto connectivity) {
-            return with_metric<E>(request.norm, [&](auto metric) {
-                using C = typename decltype(connectivity)::type;
-                using M = typename decltype(metric)::type;
-                return detail::simplify_and_refit<E, C, M>(dense, request, settings);
-            });
-        });
+    return with_stage_types(dense, request, [&](auto encoding, auto connectivity, auto metric) {
+        return detail::simplify_and_refit<typename decltype(encoding)::type, typename decltype(connectivity)::type,
+                                          typename decltype(metric)::type>(dense, request, settings);
     });
 }
 

@@ -421,13 +421,11 @@ SimplifyResult simplify_probe_set(const ProbeSet& in, const SimplifyRequest& req
 }
 }  // namespace detail
 
-/// Simplifies a dense probe set with its EPs (see the file comment): builds the connectivity
-/// the request names, takes the set's reference (or the dense interpolation at the EPs),
-/// removes probes until the request's target or tolerance, and returns the kept set with the
-/// removal record and its errors, recomputed from scratch. Pinned probes are never removed.
-/// Throws InputError naming request.source (or the validation points' source) and the field
-/// on inconsistent input; Cancelled never (a cancelled run returns its record so far).
-inline SimplifyResult simplify_probe_set(const ProbeSet& dense, const SimplifyRequest& request) {
+/// Checks `dense` against `request` (encoding, coefficient rows) and calls
+/// f(encoding tag, connectivity tag, metric tag) with the types they name: `typename
+/// decltype(tag)::type` is each. What simplify_probe_set and simplify_and_refit dispatch with.
+template <class F>
+decltype(auto) with_stage_types(const ProbeSet& dense, const SimplifyRequest& request, F&& f) {
     if (dense.count() == 0)
         throw InputError(request.source + ": /encoding: unknown encoding \"" + dense.encoding + "\"");
     if (dense.coefficients.size() != dense.positions.size() * dense.row())
@@ -436,12 +434,21 @@ inline SimplifyResult simplify_probe_set(const ProbeSet& dense, const SimplifyRe
     return with_encoding(dense.encoding, [&](auto encoding) {
         using E = typename decltype(encoding)::type;
         return with_connectivity(request.connectivity, [&](auto connectivity) {
-            return with_metric<E>(request.norm, [&](auto metric) {
-                using C = typename decltype(connectivity)::type;
-                using M = typename decltype(metric)::type;
-                return detail::simplify_probe_set<E, C, M>(dense, request);
-            });
+            return with_metric<E>(request.norm, [&](auto metric) { return f(encoding, connectivity, metric); });
         });
+    });
+}
+
+/// Simplifies a dense probe set with its EPs (see the file comment): builds the connectivity
+/// the request names, takes the set's reference (or the dense interpolation at the EPs),
+/// removes probes until the request's target or tolerance, and returns the kept set with the
+/// removal record and its errors, recomputed from scratch. Pinned probes are never removed.
+/// Throws InputError naming request.source (or the validation points' source) and the field
+/// on inconsistent input; Cancelled never (a cancelled run returns its record so far).
+inline SimplifyResult simplify_probe_set(const ProbeSet& dense, const SimplifyRequest& request) {
+    return with_stage_types(dense, request, [&](auto encoding, auto connectivity, auto metric) {
+        return detail::simplify_probe_set<typename decltype(encoding)::type, typename decltype(connectivity)::type,
+                                          typename decltype(metric)::type>(dense, request);
     });
 }
 

@@ -138,6 +138,10 @@ inline void check_mesh_header(const std::string& path, const std::string& ext) {
                 if (*end != '\0' || v < 0) refuse("the OFF header's counts are not non-negative integers: '" + word.substr(0, 40) + "'");
                 counts.push_back(v);
             }
+            // OpenMesh reads by tokens: a fourth number on the counts line would be read as the
+            // first vertex or face (the fuzzer's "0 1 0 -1b", a face of 2^32 - 1 vertices).
+            if (counts.size() == 3 && words >> word)
+                refuse("the OFF counts line holds more than the vertex, face and edge counts: '" + word.substr(0, 40) + "'");
         } while (counts.size() < 3 && std::getline(in, rest) && ++header_lines);
         if (counts.size() < 3) refuse("the OFF header has no vertex, face and edge counts");
         too_many(static_cast<std::uint64_t>(counts[0]) + static_cast<std::uint64_t>(counts[1]), "vertices and faces");
@@ -155,6 +159,11 @@ inline void check_mesh_header(const std::string& path, const std::string& ext) {
                 continue;
             }
             const char* begin = line.c_str() + first;
+            // A negative vertex count, which OpenMesh reads as 2^32 - 1 and pushes handles for
+            // until memory runs out (found by the fuzzer: "0 1 0" then a face line "-1b").
+            if (*begin == '-')
+                refuse("line " + std::to_string(header_lines + number) + ": a face's vertex count is negative: '" +
+                       line.substr(first, 40) + "'");
             char* end = nullptr;
             errno = 0;
             const unsigned long long n = std::strtoull(begin, &end, 10);
