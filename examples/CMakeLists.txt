@@ -4,7 +4,7 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)  # Debian's libstb: stb_image_write's implementation
 
-add_executable(probeplace_cli probeplace/main.cpp probeplace/run.cpp)
+add_executable(probeplace_cli probeplace/main.cpp probeplace/run.cpp probeplace/bake.cpp)
 set_target_properties(probeplace_cli PROPERTIES OUTPUT_NAME probeplace)
 target_link_libraries(probeplace_cli PRIVATE probeplace::knn probeplace::refit probeplace::io probeplace_vdb_compiled probeplace::bake
                                              CLI11::CLI11 PkgConfig::STB)

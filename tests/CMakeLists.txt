@@ -114,6 +114,12 @@ if(TARGET probeplace_cli)
                                               PROBEPLACE_ENGINE_RUNTIME="$<TARGET_FILE:engine_runtime>")
   add_dependencies(test_run probeplace_cli engine_runtime)
 
+  probeplace_test(test_shards bake test_shards.cpp)
+  target_link_libraries(test_shards PRIVATE probeplace::io probeplace_vdb_compiled)
+  target_compile_definitions(test_shards PRIVATE PROBEPLACE_CLI="$<TARGET_FILE:probeplace_cli>"
+                                                 PROBEPLACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(test_shards probeplace_cli)
+
   probeplace_test(test_engines engines test_engines.cpp)
   target_link_libraries(test_engines PRIVATE probeplace::io probeplace::knn probeplace_vdb_compiled)
   target_compile_definitions(test_engines PRIVATE PROBEPLACE_CLI="$<TARGET_FILE:probeplace_cli>"

@@ -234,6 +234,51 @@ TEST(Bake, DeterministicForAnyThreadCount) {
     EXPECT_NE(bake_points<SH3>(b.tracer, points, settings, two).coefficients, a.coefficients);
 }
 
+// Per-probe seeding: a point's bake depends on its position alone, so a permuted list, a
+// subset (a shard) or a second bake of the stored, virtually offset position (a second stage)
+// gives the same bits; visibility and the validity test likewise.
+TEST(Bake, PointBitsDependOnThePositionNotOnTheListOrTheSplit) {
+    const Scene s = builtin_scene("cornell-box");
+    Baker b(s);
+    BakeSettings settings;
+    settings.samples = 128;
+    settings.virtual_offset = true;
+    std::vector<glm::vec3> points;
+    for (int i = 0; i < 10; ++i) points.push_back({-0.8f + 0.15f * i, 0.2f + 0.13f * i, 0.5f - 0.07f * i});
+    points.push_back({-0.33f, 0.2f, -0.39f});  // inside the short block: moved out by the virtual offset
+    const std::size_t row = 3 * SH3::kCount;
+    const BakeResult all = bake_points<SH3>(b.tracer, points, settings);
+    ASSERT_EQ(all.offset.back(), 1);
+    const std::vector<std::size_t> order = {10, 7, 3, 0, 9};  // another order, and a subset
+    std::vector<glm::vec3> picked;
+    for (const auto i : order) picked.push_back(points[i]);
+    const BakeResult part = bake_points<SH3>(b.tracer, picked, settings);
+    for (std::size_t j = 0; j < order.size(); ++j) {
+        const std::size_t i = order[j];
+        EXPECT_EQ(0, std::memcmp(&part.coefficients[j * row], &all.coefficients[i * row], row * sizeof(float))) << i;
+        EXPECT_EQ(part.noise[j], all.noise[i]);
+        EXPECT_EQ(part.positions[j], all.positions[i]);
+        EXPECT_EQ(part.validity[j], all.validity[i]);
+    }
+    // The moved probe baked again where it is stored, without the offset: the same bits.
+    settings.virtual_offset = false;
+    const BakeResult again = bake_points<SH3>(b.tracer, {all.positions.back()}, settings);
+    EXPECT_EQ(0, std::memcmp(again.coefficients.data(), &all.coefficients[10 * row], row * sizeof(float)));
+    EXPECT_EQ(again.noise[0], all.noise.back());
+    // Visibility and validity follow the same rule.
+    const auto vis = bake_visibility(b.tracer, points, 256, 4.0, 3, 2);
+    const auto vis_part = bake_visibility(b.tracer, picked, 256, 4.0, 3, 1);
+    const auto valid = point_validity(b.tracer, points, 64, 5);
+    const auto valid_part = point_validity(b.tracer, picked, 64, 5);
+    for (std::size_t j = 0; j < order.size(); ++j) {
+        EXPECT_EQ(0, std::memcmp(&vis_part[j * kVisibilityFloats], &vis[order[j] * kVisibilityFloats], kVisibilityFloats * sizeof(float)));
+        EXPECT_EQ(valid_part[j], valid[order[j]]);
+    }
+    // Another position, however close, draws other numbers.
+    EXPECT_NE(point_key(points[0]), point_key(glm::vec3(points[0].x, points[0].y, std::nextafter(points[0].z, 1.0f))));
+    EXPECT_EQ(point_key(glm::vec3(0.0f, 1.0f, 2.0f)), point_key(glm::vec3(-0.0f, 1.0f, 2.0f)));
+}
+
 // Adaptive sampling: a probe stops at the minimum batch count where its noise already holds
 // (a constant sky: every batch sees the same light), and elsewhere traces batches until its
 // noise holds or it reaches the most samples; the stop depends on the probe's own numbers, so
@@ -249,7 +294,13 @@ TEST(Bake, AdaptiveSamplingStopsAtTheNoiseTargetAndIsDeterministic) {
     settings.noise_target = 0.01;
     const BakeResult flat = bake_points<SH3>(constant.tracer, {{0, 0, 0}}, settings);
     EXPECT_EQ(flat.samples[0], 1024u);  // the 16 batches of the minimum
-    EXPECT_NEAR(irradiance<SH3>(row<SH3>(flat, 0), glm::dvec3(0, 1, 0)).x, kPi * 0.5, 1e-2 * kPi * 0.5);
+    // Every direction sees 0.5: the DC term is exact, L 2 sqrt(pi). The irradiance also holds the
+    // band 1 and 2 terms, estimated from 1024 directions: plain Monte Carlo would err by about
+    // sqrt(4 pi / 1024) 0.5 (2 pi / 3) Y10(up) = 3.6% of it (one standard deviation), the
+    // rotated lattices by less.
+    EXPECT_NEAR(flat.coefficients[0], 0.5 * 2.0 * std::sqrt(kPi), 1e-5);
+    EXPECT_EQ(flat.noise[0], 0.0f);
+    EXPECT_NEAR(irradiance<SH3>(row<SH3>(flat, 0), glm::dvec3(0, 1, 0)).x, kPi * 0.5, 0.036 * kPi * 0.5);
 
     const Scene s = builtin_scene("cornell-box");
     Baker b(s);

@@ -315,7 +315,19 @@ struct RunOptions {
     unsigned threads = 0;               // 0: all cores
     double memory_limit_gb = 4.0, time_limit_hours = 24.0;  // the resource guard (core/budget.hpp)
     std::string export_engines;         // "godot", "unity" or "godot,unity": engine files in the folder
+    std::string dense;                  // run --dense: a bake's dense.vdb instead of baking
+    int draft_samples = 0;              // two-stage baking: the dense set at this many paths (0: one stage)
 };
 int run_pipeline(const RunOptions& options);
+/// probeplace bake: the Setup stage alone (or shard `shard` of it, "K/N"), into o.out.
+int bake_command(const RunOptions& options, const std::string& shard);
+/// probeplace merge: shards of one bake joined into one dense.vdb.
+struct MergeOptions {
+    std::vector<std::string> shards;
+    std::string out, scene;
+    unsigned threads = 0;
+    double memory_limit_gb = 4.0;
+};
+int merge_command(const MergeOptions& options);
 
 }  // namespace probeplace_cli

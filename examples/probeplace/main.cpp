@@ -396,42 +396,62 @@ int main(int argc, char** argv) {
     synth_cmd->add_option("--encoding", o.encoding, "sh2, sh3 or ambient_cube")->capture_default_str();
     synth_cmd->add_option("--seed", o.seed, "EP seed")->capture_default_str();
 
-    RunOptions r;
-    auto* run_cmd = app.add_subcommand("run", "the whole method: place, bake, scatter EPs, simplify, export to a folder");
-    run_cmd->add_option("scene", r.scene_file, "scene description (probeplace/scene@1 JSON), or a mesh or glTF file (.obj .ply .off .stl .om .gltf .glb)");
-    run_cmd->add_option("--builtin", r.builtin, "a built-in scene: cornell-box, two-rooms, courtyard");
-    run_cmd->add_option("--out", r.out, "output folder")->required();
-    run_cmd->add_option("--placement", r.placement, "dense placement: grid, jittered, poisson or user")->capture_default_str();
-    run_cmd->add_option("--positions", r.positions_file, "user placement: positions file (JSON or x y z lines)");
-    run_cmd->add_option("--spacing", r.spacing, "probe spacing (Poisson: minimum distance); default: ~1000 probes")->check(number_in(0, kHuge, true));
-    run_cmd->add_option("--surface-distance", r.surface_distance, "minimum probe distance to surfaces; default spacing/4")->check(number_in(0, kHuge, true));
-    run_cmd->add_flag("--offset-probes", r.offset_probes, "move probes that are too close to surfaces instead of dropping them");
-    run_cmd->add_option("--surface-layer", r.surface_layer,
+    // The options of the Setup stage (scene, placement, EPs, bake), shared by run and bake.
+    const auto setup_options = [&](CLI::App* c, RunOptions& r) {
+        c->add_option("scene", r.scene_file, "scene description (probeplace/scene@1 JSON), or a mesh or glTF file (.obj .ply .off .stl .om .gltf .glb)");
+        c->add_option("--builtin", r.builtin, "a built-in scene: cornell-box, two-rooms, courtyard");
+        c->add_option("--out", r.out, "output folder")->required();
+        c->add_option("--placement", r.placement, "dense placement: grid, jittered, poisson or user")->capture_default_str();
+        c->add_option("--positions", r.positions_file, "user placement: positions file (JSON or x y z lines)");
+        c->add_option("--spacing", r.spacing, "probe spacing (Poisson: minimum distance); default: ~1000 probes")->check(number_in(0, kHuge, true));
+        c->add_option("--surface-distance", r.surface_distance, "minimum probe distance to surfaces; default spacing/4")->check(number_in(0, kHuge, true));
+        c->add_flag("--offset-probes", r.offset_probes, "move probes that are too close to surfaces instead of dropping them");
+        c->add_option("--surface-layer", r.surface_layer,
                         "auto, on or off: add probes at the surface distance in front of every surface, on both faces of "
                         "thin walls, so that interpolation leaks no light through them (auto: on unless --placement user)")
-        ->capture_default_str();
-    run_cmd->add_option("--visibility", r.visibility,
+            ->capture_default_str();
+        c->add_option("--visibility", r.visibility,
                         "on or off: bake each probe's visibility (octahedral depth moments, probes@1 \"visibility\") and "
                         "weight the interpolation by it, in the simplifier and the outputs (Delaunay only)")
-        ->capture_default_str();
-    run_cmd->add_flag("--virtual-offset", r.virtual_offset, "move probes found inside geometry out through the back faces");
-    run_cmd->add_option("--ep-source", r.ep_source, "where EPs go: free or walkable")->capture_default_str();
-    run_cmd->add_option("--walkable-band", r.walkable_band, "LO,HI above floors for --ep-source walkable");
-    const CLI::Validator ep_count = integer_in(1, kMaxCount);
-    run_cmd->add_option("--eps", r.eps, "training EPs: auto (from the dense set's stars) or a fixed count")
-        ->capture_default_str()
-        ->check(CLI::Validator(
-            [ep_count](std::string& text) -> std::string { return text == "auto" ? std::string() : ep_count(text); },
-            "auto or INT in [1, " + std::to_string(kMaxCount) + "]"));
-    run_cmd->add_option("--eps-per-probe", r.eps_per_probe, "--eps auto: EPs per dense probe whose star meets the EP volume")
-        ->capture_default_str()->check(number_in(0, 1000, true));
+            ->capture_default_str();
+        c->add_flag("--virtual-offset", r.virtual_offset, "move probes found inside geometry out through the back faces");
+        c->add_option("--ep-source", r.ep_source, "where EPs go: free or walkable")->capture_default_str();
+        c->add_option("--walkable-band", r.walkable_band, "LO,HI above floors for --ep-source walkable");
+        const CLI::Validator ep_count = integer_in(1, kMaxCount);
+        c->add_option("--eps", r.eps, "training EPs: auto (from the dense set's stars) or a fixed count")
+            ->capture_default_str()
+            ->check(CLI::Validator(
+                [ep_count](std::string& text) -> std::string { return text == "auto" ? std::string() : ep_count(text); },
+                "auto or INT in [1, " + std::to_string(kMaxCount) + "]"));
+        c->add_option("--eps-per-probe", r.eps_per_probe, "--eps auto: EPs per dense probe whose star meets the EP volume")
+            ->capture_default_str()->check(number_in(0, 1000, true));
+        c->add_option("--validation-eps", r.validation_eps, "validation EPs (measured, never optimised)")->capture_default_str()->check(integer_in(1, kMaxCount));
+        c->add_option("--encoding", r.encoding, "sh2, sh3 or ambient_cube")->capture_default_str();
+        c->add_option("--connectivity", r.connectivity, "delaunay or knn:K (K in 1..8)")->capture_default_str();
+        c->add_option("--reference", r.reference, "dense or ground-truth")->capture_default_str();
+        c->add_option("--bake-quality", r.quality, "draft (4096 paths), default (the scene's, 32768), high (131072)")->capture_default_str();
+        c->add_option("--samples", r.samples, "paths per probe (overrides --bake-quality)")->check(integer_in(1, 1 << 30));
+        c->add_option("--bounces", r.bounces, "bounces (overrides the scene's)")->check(integer_in(0, 64));
+        c->add_option("--noise-target", r.noise_target_percent,
+                        "adaptive sampling: each probe traces batches (the samples over the scene's batch count) until its relative "
+                        "noise is at most this percent (at least that many batches, at most --max-samples paths)")
+            ->check(number_in(0, 100, true));
+        c->add_option("--max-samples", r.max_samples, "with --noise-target: the most paths per probe (default 8 x the samples)")
+            ->check(integer_in(1, 1 << 30));
+        c->add_option("--seed", r.seed, "seed of placement, EPs and bake")->capture_default_str();
+        c->add_option("--threads", r.threads, "threads (0: all cores)")->capture_default_str()->check(integer_in(0, kMaxThreads));
+        c->add_option("--memory-limit", r.memory_limit_gb, "GB of memory one stage may take (estimated before work)")
+            ->capture_default_str()->check(number_in(0, kHuge, true));
+        c->add_option("--time-limit", r.time_limit_hours, "hours one stage may take (a lower bound, estimated before work)")
+            ->capture_default_str()->check(number_in(0, kHuge, true));
+    };
+    RunOptions r;
+    auto* run_cmd = app.add_subcommand("run", "the whole method: place, bake, scatter EPs, simplify, export to a folder");
+    setup_options(run_cmd, r);
     run_cmd->add_option("--gate-margin", r.gate_margin, "validation gate: allowed excess of the validation error over --tolerance, in points")
         ->capture_default_str()->check(number_in(0, kHuge));
     run_cmd->add_option("--gate-rounds", r.gate_rounds, "validation gate: most rounds of added EPs (0: measure only)")
         ->capture_default_str()->check(integer_in(0, 100));
-    run_cmd->add_option("--validation-eps", r.validation_eps, "validation EPs (measured, never optimised)")->capture_default_str()->check(integer_in(1, kMaxCount));
-    run_cmd->add_option("--encoding", r.encoding, "sh2, sh3 or ambient_cube")->capture_default_str();
-    run_cmd->add_option("--connectivity", r.connectivity, "delaunay or knn:K (K in 1..8)")->capture_default_str();
     run_cmd->add_option("--criterion", r.criterion, "luminance or chrominance")->capture_default_str();
     run_cmd->add_option("--metric", r.metric, "l1 (the paper's) or l2 (root-mean-square relative error)")->capture_default_str();
     run_cmd->add_flag("--refit", r.refit, "least-squares refit of the kept coefficients; with a tolerance, the smallest count whose refit error holds it");
@@ -439,22 +459,23 @@ int main(int argc, char** argv) {
     auto* run_count = run_cmd->add_option("--target-count", r.target_count, "stop when this many probes remain")->check(integer_in(1, kMaxCount));
     run_cmd->add_option("--target-fraction", r.target_fraction, "stop at this fraction of the dense set")->excludes(run_count)->check(number_in(0, 1, true));
     run_cmd->add_option("--tolerance", r.tolerance, "maximum error in percent (negative: none)")->capture_default_str()->check(number_in(-kHuge, kHuge));
-    run_cmd->add_option("--reference", r.reference, "dense or ground-truth")->capture_default_str();
-    run_cmd->add_option("--bake-quality", r.quality, "draft (4096 paths), default (the scene's, 32768), high (131072)")->capture_default_str();
-    run_cmd->add_option("--samples", r.samples, "paths per probe (overrides --bake-quality)")->check(integer_in(1, 1 << 30));
-    run_cmd->add_option("--bounces", r.bounces, "bounces (overrides the scene's)")->check(integer_in(0, 64));
-    run_cmd->add_option("--noise-target", r.noise_target_percent,
-                        "adaptive sampling: each probe traces batches (the samples over the scene's batch count) until its relative "
-                        "noise is at most this percent (at least that many batches, at most --max-samples paths)")
-        ->check(number_in(0, 100, true));
-    run_cmd->add_option("--max-samples", r.max_samples, "with --noise-target: the most paths per probe (default 8 x the samples)")
-        ->check(integer_in(1, 1 << 30));
-    run_cmd->add_option("--seed", r.seed, "seed of placement, EPs and bake")->capture_default_str();
-    run_cmd->add_option("--threads", r.threads, "threads (0: all cores)")->capture_default_str()->check(integer_in(0, kMaxThreads));
-    run_cmd->add_option("--memory-limit", r.memory_limit_gb, "GB of memory one stage may take (estimated before work)")
-        ->capture_default_str()->check(number_in(0, kHuge, true));
     run_cmd->add_option("--export", r.export_engines, "engine files in the folder: godot (probes.tres, probes.tscn), unity (unity-probes.json), or godot,unity");
-    run_cmd->add_option("--time-limit", r.time_limit_hours, "hours one stage may take (a lower bound, estimated before work)")
+    run_cmd->add_option("--dense", r.dense, "continue from a bake's dense.vdb (probeplace bake or merge, or an earlier run) instead of baking; "
+                        "the scene and setup options must be the bake's");
+
+    RunOptions b;
+    std::string shard;
+    auto* bake_cmd = app.add_subcommand("bake", "the Setup stage alone: place, bake and scatter EPs into DIR/dense.vdb, or one shard of it");
+    setup_options(bake_cmd, b);
+    bake_cmd->add_option("--shard", shard, "bake only shard K of N (K from 0) into DIR/shard-K-of-N.vdb; probeplace merge joins them");
+
+    MergeOptions mo;
+    auto* merge_cmd = app.add_subcommand("merge", "join the shards of one bake into dense.vdb, identical to an unsharded bake");
+    merge_cmd->add_option("shards", mo.shards, "the shard files (probeplace bake --shard K/N), all N of them")->required();
+    merge_cmd->add_option("-o,--out", mo.out, "the dense.vdb to write")->required();
+    merge_cmd->add_option("--scene", mo.scene, "the scene file, if it moved since the bake (its content must be the same)");
+    merge_cmd->add_option("--threads", mo.threads, "threads for the EPs (0: all cores)")->capture_default_str()->check(integer_in(0, kMaxThreads));
+    merge_cmd->add_option("--memory-limit", mo.memory_limit_gb, "GB of memory one stage may take (estimated before work)")
         ->capture_default_str()->check(number_in(0, kHuge, true));
 
     try {
@@ -466,6 +487,8 @@ int main(int argc, char** argv) {
     }
     try {
         if (run_cmd->parsed()) return run_pipeline(r);
+        if (bake_cmd->parsed()) return bake_command(b, shard);
+        if (merge_cmd->parsed()) return merge_command(mo);
         if (synth_cmd->parsed()) return synth(o);
         if (export_cmd->parsed()) return export_probes(o, ex);
         if (simplify_cmd->parsed()) {

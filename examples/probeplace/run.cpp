@@ -202,7 +202,6 @@ std::string gate_warning(const RunOptions& o, const pp::GatedResult& g) {
 template <class E, class C>
 int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles& files) {
     const std::size_t n = s.dense.positions.size();
-    place_evaluation_points<E, C>(o, s, stages);
     stages.begin("simplify");
     pp::SimplifyRequest q;
     q.source = "the dense set";
@@ -400,7 +399,7 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
 
     // Every file to its temporary, then all renamed into place together (OutputFiles).
     const std::string dir = o.out + "/";
-    files.stage(dir + "dense.vdb", [&](const std::string& t) { pp::write_probe_set_vdb(t, s.dense); });
+    stage_dense_file(files, dir + "dense.vdb", o, s);
     files.stage(dir + "probes.json", pp::probe_set_json(out).dump() + "\n");
     files.stage(dir + "probes.vdb", [&](const std::string& t) { pp::write_probe_set_vdb(t, out); });
     files.stage(dir + "probes.ply", ply_text(out.positions, colours));
@@ -425,7 +424,7 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
 int pipeline(const RunOptions& o) {
     // The outputs are declared before any work: none may be an input, a folder or another output.
     std::vector<std::string> inputs;
-    for (const std::string* input : {&o.scene_file, &o.positions_file})
+    for (const std::string* input : {&o.scene_file, &o.positions_file, &o.dense})
         if (!input->empty()) inputs.push_back(*input);
     pp::OutputFiles files(inputs);
     for (const char* name : kRunOutputs) files.declare(o.out + "/" + name, "--out");
@@ -443,9 +442,17 @@ int pipeline(const RunOptions& o) {
     Setup s = prepare(o, stages);
     return pp::with_encoding(o.encoding, [&](auto encoding) {
         using E = typename decltype(encoding)::type;
-        bake_setup<E>(o, s, stages);
         return pp::with_connectivity(connectivity_choice(o), [&](auto connectivity) {
-            return finish<E, typename decltype(connectivity)::type>(o, s, stages, files);
+            using C = typename decltype(connectivity)::type;
+            if (o.dense.empty()) {
+                bake_setup<E>(o, s, stages);
+                place_evaluation_points<E, C>(o, s, stages);
+            } else {
+                stages.begin("dense set from " + o.dense);
+                adopt_dense_file(o, s, o.dense);
+                stages.end();
+            }
+            return finish<E, C>(o, s, stages, files);
         });
     });
 }

@@ -21,12 +21,12 @@ namespace probeplace_cli {
 /// Stage lines, and a progress bar with rate and ETA when stderr is a terminal.
 class StageReporter {
 public:
-    StageReporter() : tty_(::isatty(2)) {}
+    explicit StageReporter(std::string command = "run") : tty_(::isatty(2)), command_(std::move(command)) {}
     void begin(const std::string& name) {
         name_ = name;
         start_ = std::chrono::steady_clock::now();
         last_ = {};
-        std::fprintf(stderr, "probeplace run: %s...\n", name.c_str());
+        std::fprintf(stderr, "probeplace %s: %s...\n", command_.c_str(), name.c_str());
     }
     /// Always true: SIGINT and SIGTERM end the process (see install_output_signal_handlers).
     bool progress(std::size_t done, std::size_t total) {
@@ -51,7 +51,7 @@ public:
 
 private:
     bool tty_;
-    std::string name_;
+    std::string command_, name_;
     std::chrono::steady_clock::time_point start_, last_{};
 };
 
@@ -445,19 +445,63 @@ std::vector<float> ground_truth_at(const RunOptions& o, const Setup& s, const st
 /// through their lobes.
 inline constexpr int kVisibilityRays = 2048;
 
-/// Bakes the dense probes (dropping those the validity test finds inside geometry), their
-/// visibility with --visibility on, and the ground truth at the validation EPs.
-template <class E>
-void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
-    const std::vector<glm::vec3> dense = s.placed;
-    pp::BakeSettings settings = bake_settings(o, s.scene);
-    const pp::PathTracer& tracer = s.tracing->tracer;
-    const pp::BakeOptions options = bake_options(o, stages);
+/// The visibility's reach for --visibility on: the probe volumes' diagonal, the farthest a
+/// probe's interpolation reaches.
+inline double visibility_distance(const Setup& s) { return glm::length(glm::dvec3(volumes_bounds(s.volumes).extent())); }
 
-    stages.begin("bake " + std::to_string(dense.size()) + " probes");
-    const pp::BakeResult baked = pp::bake_points<E>(tracer, dense, settings, options);
-    const double bake_seconds = stages.end();
-    check_bake_finite(s, baked.coefficients);
+/// The Setup stage's bake, or shard `spec` of it: the placed probes of the shard (all of them
+/// with 0/1), their visibility with --visibility on (zeros for probes the validity test
+/// drops), and the ground truth at the shard's validation EPs. Each point's bits depend on its
+/// position alone, so the shards joined are what one process bakes (core/bake_shards.hpp).
+template <class E>
+pp::BakeShard bake_shard(const RunOptions& o, const Setup& s, const pp::ShardSpec& spec, StageReporter& stages) {
+    pp::BakeShard shard;
+    shard.shard = spec;
+    shard.encoding = E::kName;
+    shard.row = 3 * E::kCount;
+    shard.probe_total = s.placed.size();
+    shard.point_total = s.validation.size();
+    shard.probe_items = spec.items(s.placed.size());
+    shard.point_items = spec.items(s.validation.size());
+    std::vector<glm::vec3> probes;
+    for (const auto i : shard.probe_items) probes.push_back(s.placed[i]);
+    for (const auto i : shard.point_items) shard.points.push_back(s.validation[i]);
+    const std::string part = spec.whole() ? "" : " (shard " + spec.text() + ")";
+    const pp::PathTracer& tracer = s.tracing->tracer;
+    stages.begin("bake " + std::to_string(probes.size()) + " probes" + part);
+    shard.probes = pp::bake_points<E>(tracer, probes, bake_settings(o, s.scene), bake_options(o, stages));
+    shard.seconds = stages.end();
+    check_bake_finite(s, shard.probes.coefficients);
+    if (o.visibility == "on") {
+        std::vector<glm::vec3> valid;
+        for (std::size_t j = 0; j < probes.size(); ++j)
+            if (shard.probes.valid[j]) valid.push_back(shard.probes.positions[j]);
+        stages.begin("visibility of " + std::to_string(valid.size()) + " probes" + part);
+        const std::vector<float> v = pp::bake_visibility(tracer, valid, kVisibilityRays, visibility_distance(s), o.seed, o.threads);
+        shard.visibility_seconds = stages.end();
+        shard.visibility_floats = pp::kVisibilityFloats;
+        shard.visibility.assign(probes.size() * pp::kVisibilityFloats, 0.0f);
+        for (std::size_t j = 0, k = 0; j < probes.size(); ++j)
+            if (shard.probes.valid[j]) {
+                std::copy(v.begin() + k * pp::kVisibilityFloats, v.begin() + (k + 1) * pp::kVisibilityFloats,
+                          shard.visibility.begin() + j * pp::kVisibilityFloats);
+                ++k;
+            }
+    }
+    stages.begin("ground truth at " + std::to_string(shard.points.size()) + " validation EPs" + part);
+    shard.truth = ground_truth_at<E>(o, s, shard.points, stages);
+    shard.truth_seconds = stages.end();
+    return shard;
+}
+
+/// The dense set from a (joined) bake: probes the validity test found inside geometry dropped,
+/// the visibility of the rest, the ground truth at the validation EPs, and the bake's report
+/// block (s.bake).
+template <class E>
+void adopt_bake(const RunOptions& o, Setup& s, const pp::JoinedBake& joined, std::uint32_t shards) {
+    const pp::BakeResult& baked = joined.probes;
+    const pp::BakeSettings settings = bake_settings(o, s.scene);
+    s.dense = pp::ProbeSet{};
     s.dense.encoding = E::kName;
     const std::size_t row = 3 * E::kCount;
     std::size_t invalid = 0, offset = 0;
@@ -467,7 +511,7 @@ void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
     const auto spent_at = [&](double q) { return spent.empty() ? 0u : spent[std::min(spent.size() - 1, std::size_t(q * double(spent.size())))]; };
     double spent_mean = 0.0;
     for (const auto v : spent) spent_mean += double(v) / double(std::max<std::size_t>(1, spent.size()));
-    for (std::size_t i = 0; i < dense.size(); ++i) {
+    for (std::size_t i = 0; i < baked.size(); ++i) {
         offset += baked.offset[i];
         if (!baked.valid[i]) {
             ++invalid;
@@ -477,26 +521,19 @@ void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
         s.dense.coefficients.insert(s.dense.coefficients.end(), baked.coefficients.begin() + i * row,
                                     baked.coefficients.begin() + (i + 1) * row);
         s.dense.noise.push_back(baked.noise[i]);
+        if (!joined.visibility.empty())
+            s.dense.visibility.insert(s.dense.visibility.end(), joined.visibility.begin() + i * pp::kVisibilityFloats,
+                                      joined.visibility.begin() + (i + 1) * pp::kVisibilityFloats);
         noise += baked.noise[i];
     }
     if (s.dense.positions.size() < 5)
         throw pp::InputError(s.source + ": only " + std::to_string(s.dense.positions.size()) +
                              " valid probes are left after the bake's validity test (probes that see back faces are inside "
                              "geometry); check the probe volumes and the faces' orientation, or reduce --spacing");
-    double visibility_seconds = 0.0, visibility_distance = 0.0;
-    if (o.visibility == "on") {
-        // The farthest a probe's interpolation reaches: the probe volumes' diagonal.
-        visibility_distance = glm::length(glm::dvec3(volumes_bounds(s.volumes).extent()));
-        stages.begin("visibility of " + std::to_string(s.dense.positions.size()) + " probes");
-        s.dense.visibility = pp::bake_visibility(tracer, s.dense.positions, kVisibilityRays, visibility_distance, o.seed, o.threads);
-        visibility_seconds = stages.end();
-    }
-    stages.begin("ground truth at " + std::to_string(s.validation.size()) + " validation EPs");
-    s.validation_truth = ground_truth_at<E>(o, s, s.validation, stages);
-    const double truth_seconds = stages.end();
+    s.validation_truth = joined.truth;
     s.bake = {{"samples", settings.samples}, {"batches", settings.batches}, {"bounces", settings.bounces},
-              {"seed", settings.seed}, {"indirect_only", settings.indirect_only}, {"seconds", bake_seconds},
-              {"ground_truth_seconds", truth_seconds}, {"rays", baked.rays},
+              {"seed", settings.seed}, {"indirect_only", settings.indirect_only}, {"seconds", joined.seconds},
+              {"ground_truth_seconds", joined.truth_seconds}, {"rays", baked.rays},
               {"mean_noise", noise / std::max<std::size_t>(1, s.dense.positions.size())},
               {"dropped_invalid", invalid}, {"virtual_offsets", offset},
               {"validity_threshold", settings.validity_threshold},
@@ -504,10 +541,28 @@ void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
               {"max_samples", settings.noise_target > 0.0 ? json(settings.max_samples > 0 ? settings.max_samples : 8 * settings.samples) : json(nullptr)},
               {"samples_per_probe", {{"mean", spent_mean}, {"p10", spent_at(0.1)}, {"p50", spent_at(0.5)}, {"p90", spent_at(0.9)},
                                      {"max", spent.empty() ? 0u : spent.back()}}},
+              {"shards", shards},
               {"visibility", o.visibility == "on" ? json{{"format", pp::kVisibilityFormat}, {"rays", kVisibilityRays},
-                                                         {"max_distance", visibility_distance},
-                                                         {"seconds", visibility_seconds}}
+                                                         {"max_distance", visibility_distance(s)},
+                                                         {"seconds", joined.visibility_seconds}}
                                                    : json(nullptr)}};
+}
+
+/// Bakes the dense probes (dropping those the validity test finds inside geometry), their
+/// visibility with --visibility on, and the ground truth at the validation EPs, in this process.
+template <class E>
+void bake_setup(const RunOptions& o, Setup& s, StageReporter& stages) {
+    adopt_bake<E>(o, s, pp::join_shards({bake_shard<E>(o, s, pp::ShardSpec{}, stages)}), 1);
+}
+
+/// Occupancy samples (s.samples), for the EPs' star coverage and the validation gate: one per
+/// voxel, or a stratified subset of 8 per dense probe (and at most a tenth of the memory budget
+/// at about 100 bytes each, the connectivity's cost of a point).
+inline void draw_occupancy_samples(const RunOptions& o, Setup& s) {
+    const pp::ResourceBudget budget = budget_of(o.memory_limit_gb, o.time_limit_hours);
+    const double voxels = double(s.occupancy->activeVoxelCount()), n = double(s.dense.positions.size());
+    const std::size_t sample_count = static_cast<std::size_t>(std::min({voxels, 8.0 * n, 1e-3 * budget.memory_bytes}));
+    s.samples = pp::scatter_stratified(*s.occupancy, sample_count, o.seed ^ 0x5A3B1E5D00000000ull);
 }
 
 /// The training EPs, placed after the bake over the dense set's stars (ep_coverage.hpp).
@@ -521,11 +576,7 @@ void place_evaluation_points(const RunOptions& o, Setup& s, StageReporter& stage
     stages.begin("evaluation points");
     const pp::ResourceBudget budget = budget_of(o.memory_limit_gb, o.time_limit_hours);
     const double row = 3.0 * E::kCount, n = double(s.dense.positions.size());
-    // Occupancy samples: one per voxel, or a stratified subset of 8 per probe (and at most a
-    // tenth of the memory budget at about 100 bytes each, the connectivity's cost of a point).
-    const double voxels = double(s.occupancy->activeVoxelCount());
-    const std::size_t sample_count = static_cast<std::size_t>(std::min({voxels, 8.0 * n, 1e-3 * budget.memory_bytes}));
-    s.samples = pp::scatter_stratified(*s.occupancy, sample_count, o.seed ^ 0x5A3B1E5D00000000ull);
+    draw_occupancy_samples(o, s);
     pp::StarCoverage<C> stars(s.dense.positions, s.samples, connectivity_choice(o));
     const std::size_t given = fixed_eps(o), cap = ep_memory_cap(budget, n, row);
     const std::size_t wanted = given ? given
@@ -579,6 +630,149 @@ void place_evaluation_points(const RunOptions& o, Setup& s, StageReporter& stage
         s.dense.reference = ground_truth_at<E>(o, s, eps, stages);
         stages.end();
     }
+}
+
+/// The format of a bake's dense.vdb metadata ("probeplace_bake" on the probes grid): what
+/// `probeplace run --dense` and `simplify` continue from (docs/formats.md, "Bake files").
+inline constexpr const char* kBakeFormat = "probeplace/bake@1";
+
+/// The options that decide a bake (scene, placement, EPs, bake), by their flag names: f(name,
+/// member) for each. One list serves the bake files' settings, reading them back and comparing.
+template <class F>
+void for_setup_options(RunOptions& o, F&& f) {
+    f("scene", o.scene_file);
+    f("--builtin", o.builtin);
+    f("--placement", o.placement);
+    f("--positions", o.positions_file);
+    f("--spacing", o.spacing);
+    f("--surface-distance", o.surface_distance);
+    f("--offset-probes", o.offset_probes);
+    f("--surface-layer", o.surface_layer);
+    f("--visibility", o.visibility);
+    f("--virtual-offset", o.virtual_offset);
+    f("--ep-source", o.ep_source);
+    f("--walkable-band", o.walkable_band);
+    f("--eps", o.eps);
+    f("--eps-per-probe", o.eps_per_probe);
+    f("--validation-eps", o.validation_eps);
+    f("--encoding", o.encoding);
+    f("--connectivity", o.connectivity);
+    f("--reference", o.reference);
+    f("--bake-quality", o.quality);
+    f("--samples", o.samples);
+    f("--bounces", o.bounces);
+    f("--noise-target", o.noise_target_percent);
+    f("--max-samples", o.max_samples);
+    f("--seed", o.seed);
+}
+
+/// Files are named by content, not path (a scene may move between a shard and the merge).
+inline bool is_path_option(const std::string& name) { return name == "scene" || name == "--positions"; }
+
+inline std::string absolute_path(const std::string& path) {
+    if (path.empty() || path[0] == '/') return path;
+    char cwd[4096];
+    return ::getcwd(cwd, sizeof cwd) ? std::string(cwd) + "/" + path : path;
+}
+
+/// The setup options of `o` as JSON (paths made absolute, so that a merge elsewhere finds them).
+inline json setup_settings(const RunOptions& o) {
+    RunOptions copy = o;
+    copy.scene_file = absolute_path(o.scene_file);
+    copy.positions_file = absolute_path(o.positions_file);
+    json j = json::object();
+    for_setup_options(copy, [&](const char* name, const auto& value) { j[name] = value; });
+    return j;
+}
+
+/// `o` with the setup options of `settings` (from a bake file, `source`).
+inline RunOptions with_settings(RunOptions o, const json& settings, const std::string& source) {
+    for_setup_options(o, [&](const char* name, auto& value) {
+        using T = std::decay_t<decltype(value)>;
+        const bool fits = settings.contains(name) && (std::is_same_v<T, std::string> ? settings[name].is_string()
+                                                      : std::is_same_v<T, bool>      ? settings[name].is_boolean()
+                                                                                      : settings[name].is_number());
+        if (!fits) throw pp::InputError(source + ": the bake's settings lack \"" + std::string(name) + "\" (not a file probeplace bake wrote)");
+        value = settings[name].template get<T>();
+    });
+    return o;
+}
+
+/// The first setup option whose value differs between a bake file's settings and this
+/// command's, as a message naming both (empty when they agree; paths are compared by content,
+/// in the fingerprint).
+inline std::string settings_difference(const json& file, const json& mine) {
+    for (auto it = mine.begin(); it != mine.end(); ++it) {
+        if (is_path_option(it.key())) continue;
+        const json theirs = file.contains(it.key()) ? file[it.key()] : json(nullptr);
+        if (theirs != it.value())
+            return "it was baked with " + it.key() + " " + theirs.dump() + ", this command has " + it.key() + " " + it.value().dump();
+    }
+    return "";
+}
+
+/// One value for one bake: the setup options (paths aside), the scene's content, the placed
+/// probes and the validation EPs. Shards of one bake agree on it; an edited scene does not.
+inline std::string setup_fingerprint(const json& settings, const Setup& s) {
+    json named = settings;
+    for (const char* path : {"scene", "--positions"}) named.erase(path);
+    std::uint64_t h = pp::content_hash(s.scene);
+    const auto add = [&h](const void* data, std::size_t bytes) {
+        const auto* p = static_cast<const unsigned char*>(data);
+        for (std::size_t i = 0; i < bytes; ++i) h = (h ^ p[i]) * 0x100000001B3ull;  // FNV-1a
+    };
+    const std::string text = std::string(kBakeFormat) + named.dump();
+    add(text.data(), text.size());
+    add(s.placed.data(), s.placed.size() * sizeof(glm::vec3));
+    add(s.validation.data(), s.validation.size() * sizeof(glm::vec3));
+    char hex[17];
+    std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+    return hex;
+}
+
+/// dense.vdb: the dense set and its EPs (probes@1), and what a later run continues from: the
+/// validation EPs with their ground truth, and the bake's settings, fingerprint and records.
+inline void stage_dense_file(pp::OutputFiles& files, const std::string& path, const RunOptions& o, const Setup& s) {
+    const json settings = setup_settings(o);
+    pp::FieldExtras extras;
+    extras.metadata_key = "probeplace_bake";
+    extras.metadata = json{{"format", kBakeFormat}, {"fingerprint", setup_fingerprint(settings, s)}, {"settings", settings},
+                           {"bake", s.bake}, {"placement", s.placement}, {"evaluation", s.evaluation}}
+                          .dump(-1, ' ', false, json::error_handler_t::replace);
+    extras.held_out = s.validation;
+    extras.held_out_reference = s.validation_truth;
+    files.stage(path, [&, extras](const std::string& t) { pp::write_probe_set_vdb(t, s.dense, extras); });
+}
+
+/// `run --dense FILE`: the dense set, its EPs, the validation EPs' ground truth and the bake's
+/// records from FILE, which must come from a bake of this scene with these setup options.
+inline void adopt_dense_file(const RunOptions& o, Setup& s, const std::string& path) {
+    pp::FieldExtras extras;
+    extras.metadata_key = "probeplace_bake";
+    pp::ProbeSet dense = pp::read_probe_set_vdb(path, extras, decode_limits(o.memory_limit_gb));
+    const pp::detail::JsonReader r{path + ": grid \"probes\": metadata probeplace_bake"};
+    const json meta = r.parse(extras.metadata);
+    if (!meta.is_object() || meta.value("format", json()) != kBakeFormat)
+        r.fail("/format", std::string("expected \"") + kBakeFormat + "\"");
+    for (const char* key : {"settings", "bake", "placement", "evaluation"})
+        if (!meta.contains(key) || !meta[key].is_object()) r.fail(std::string("/") + key, "missing or not an object");
+    if (!meta.contains("fingerprint") || !meta["fingerprint"].is_string()) r.fail("/fingerprint", "missing or not a string");
+    const json mine = setup_settings(o);
+    if (const std::string d = settings_difference(meta["settings"], mine); !d.empty())
+        throw pp::InputError(path + ": --dense: " + d + " (give the bake's setup options, or bake again)");
+    if (meta["fingerprint"] != setup_fingerprint(mine, s))
+        throw pp::InputError(path + ": --dense: the scene's content or the placement differs from the bake's (fingerprint " +
+                             meta["fingerprint"].get<std::string>() + ", this scene gives " + setup_fingerprint(mine, s) + ")");
+    if (dense.encoding != o.encoding || dense.evaluation_points.empty() || extras.held_out != s.validation ||
+        extras.held_out_reference.size() != s.validation.size() * dense.row())
+        throw pp::InputError(path + ": --dense: its EPs or validation EPs are not the bake's");
+    s.dense = std::move(dense);
+    s.validation_truth = std::move(extras.held_out_reference);
+    s.bake = meta["bake"];
+    s.bake["from"] = path;
+    s.placement.update(meta["placement"]);
+    s.evaluation = meta["evaluation"];
+    draw_occupancy_samples(o, s);
 }
 
 }  // namespace probeplace_cli

@@ -17,3 +17,4 @@
 #include "probeplace/core/simplifier.hpp"
 #include "probeplace/core/synthetic.hpp"
 #include "probeplace/core/probe_set.hpp"
+#include "probeplace/core/bake_shards.hpp"

@@ -4,3 +4,4 @@
 
 #include "probeplace/core.hpp"
 #include "probeplace/vdb/probe_field.hpp"
+#include "probeplace/vdb/bake_files.hpp"

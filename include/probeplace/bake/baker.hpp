@@ -8,8 +8,9 @@
 /// QMC estimates; the result is their mean and the noise estimate is the standard error of the
 /// mean radiance (the DC term) across batches, relative to that mean. (The plain per-sample
 /// variance would overstate the error of a stratified estimate by orders of magnitude.)
-/// Every random number is keyed by (seed, point index, sample index): the output is
-/// bit-identical for any thread count.
+/// Every random number is keyed by (seed, point key, sample index), where the point key hashes
+/// the position's float bits (point_key): the output is bit-identical for any thread count,
+/// any order of the points and any split of the list (shards, two-stage re-bakes).
 #pragma once
 
 #include <atomic>
@@ -26,6 +27,7 @@
 #include <tbb/task_arena.h>
 
 #include "probeplace/bake/path_tracer.hpp"
+#include "probeplace/core/bake_shards.hpp"
 #include "probeplace/core/encodings.hpp"
 #include "probeplace/core/error.hpp"
 #include "probeplace/core/visibility.hpp"
@@ -39,18 +41,6 @@ struct BakeOptions {
     unsigned threads = 0;     ///< 0 = TBB's default (all cores)
     BakeProgress progress;    ///< may be empty
     std::vector<RecordedRay>* ray_log = nullptr;  ///< records every ray; only with threads = 1
-};
-
-/// Per-point bake output; coefficients are rows of 3 * E::kCount floats as in ProbeSet.
-struct BakeResult {
-    std::vector<glm::vec3> positions;   ///< after the virtual offset (equal to the input otherwise)
-    std::vector<float> coefficients;
-    std::vector<float> noise;           ///< relative standard error of the mean radiance
-    std::vector<float> validity;        ///< fraction of first hits on back faces (at the final position)
-    std::vector<std::uint8_t> valid;    ///< validity <= threshold
-    std::vector<std::uint8_t> offset;   ///< 1 where the virtual offset moved the point
-    std::vector<std::uint32_t> samples; ///< paths traced per point (the last bake of an offset point)
-    std::uint64_t rays = 0;
 };
 
 namespace detail {
@@ -82,6 +72,15 @@ inline const KroneckerSequence<5>& light_sequence() {
     return sequence;
 }
 
+/// The float a position is stored as. Through volatile: GCC 12's vectoriser (-O2 and up) was
+/// seen to drop the double -> float -> double round trip here, so that the probe was baked at
+/// the unrounded position and a second bake of the stored one differed in the last bits
+/// (tests/test_bake.cpp, PointBitsDependOnThePositionNotOnTheListOrTheSplit).
+inline glm::vec3 stored_position(const glm::dvec3& p) {
+    volatile float r[3] = {static_cast<float>(p.x), static_cast<float>(p.y), static_cast<float>(p.z)};
+    return {r[0], r[1], r[2]};
+}
+
 template <class E>
 struct PointBake {
     typename E::Coefficients coefficients{};
@@ -94,7 +93,7 @@ struct PointBake {
 };
 
 template <class E>
-PointBake<E> bake_point(const PathTracer& tracer, const glm::dvec3& x, std::uint64_t index,
+PointBake<E> bake_point(const PathTracer& tracer, const glm::dvec3& x, std::uint64_t key,
                         const BakeSettings& settings, TraceContext& context) {
     const int per_batch = settings.samples / settings.batches;
     const bool adaptive = settings.noise_target > 0.0;
@@ -134,7 +133,7 @@ PointBake<E> bake_point(const PathTracer& tracer, const glm::dvec3& x, std::uint
     };
     std::vector<LightRay> lights;  // one packet's probe-light samples (grows once)
     for (int b = 0; b < max_batches; ++b) {
-        RandomStream shift_rng(settings.seed, index, 0xB47C0000ull + static_cast<std::uint64_t>(b));
+        RandomStream shift_rng(settings.seed, key, 0xB47C0000ull + static_cast<std::uint64_t>(b));
         double shift[kProbeDimensions];
         for (double& v : shift) v = shift_rng.uniform();
         Moments<E> m{};
@@ -159,7 +158,7 @@ PointBake<E> bake_point(const PathTracer& tracer, const glm::dvec3& x, std::uint
             tracer.intersect_packet(x, w, lanes, hits, context);
             for (int k = 0; k < lanes; ++k) {
                 const std::uint64_t sample = static_cast<std::uint64_t>(b) * per_batch + static_cast<std::uint64_t>(s0 + k);
-                RandomStream rng(settings.seed, index, sample);
+                RandomStream rng(settings.seed, key, sample);
                 FirstHit first;
                 const glm::dvec3 l = tracer.trace(x, w[k], rng, settings, context, &first, &hits[k]);
                 accumulate<E>(m, w[k], l, 4.0 * kPi * weight);
@@ -251,7 +250,7 @@ BakeResult bake_points(const PathTracer& tracer, const std::vector<glm::vec3>& p
         context.log = options.ray_log;
         for (std::size_t i = range.begin(); i != range.end() && !cancelled.load(std::memory_order_relaxed); ++i) {
             glm::dvec3 x(points[i]);
-            auto baked = detail::bake_point<E>(tracer, x, i, settings, context);
+            auto baked = detail::bake_point<E>(tracer, x, point_key(points[i]), settings, context);
             if (settings.virtual_offset && baked.validity > settings.validity_threshold) {
                 glm::dvec3 dir = glm::length(baked.back_direction) > 0.0 ? glm::normalize(baked.back_direction)
                                                                          : baked.nearest_back_direction;
@@ -264,8 +263,11 @@ BakeResult bake_points(const PathTracer& tracer, const std::vector<glm::vec3>& p
                     distance = baked.nearest_back;
                 }
                 if (distance > 0.0) {
-                    x += dir * (distance + bias);
-                    baked = detail::bake_point<E>(tracer, x, i, settings, context);
+                    // Baked at the float position it is stored at: baking that position again
+                    // (a second stage, another shard) gives the same bits.
+                    const glm::vec3 moved = detail::stored_position(x + dir * (distance + bias));
+                    x = glm::dvec3(moved);
+                    baked = detail::bake_point<E>(tracer, x, point_key(moved), settings, context);
                     result.offset[i] = 1;
                     result.positions[i] = glm::vec3(x);
                 }
@@ -300,7 +302,7 @@ inline std::vector<float> point_validity(const PathTracer& tracer, const std::ve
     const auto body = [&](const tbb::blocked_range<std::size_t>& range) {
         TraceContext context;
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
-            RandomStream shift_rng(seed, i, 0x7A11D000ull);
+            RandomStream shift_rng(seed, point_key(points[i]), 0x7A11D000ull);
             double shift[2] = {shift_rng.uniform(), shift_rng.uniform()}, u[2];
             int back = 0;
             for (int r = 0; r < rays; ++r) {
@@ -320,7 +322,7 @@ inline std::vector<float> point_validity(const PathTracer& tracer, const std::ve
 /// distances per point along R2 directions with a per-point rotation, each capped at
 /// `max_distance` (a miss counts as max_distance), accumulated into the point's 8 x 8 octahedral
 /// map of distance moments. kVisibilityFloats floats per point, in the points' order.
-/// Deterministic (keyed by seed and point index) for any thread count.
+/// Deterministic (keyed by seed and point position) for any thread count, order or split.
 inline std::vector<float> bake_visibility(const PathTracer& tracer, const std::vector<glm::vec3>& points, int rays,
                                           double max_distance, std::uint64_t seed, unsigned threads = 0) {
     if (rays < 64) throw InputError("visibility: at least 64 rays per probe, got " + std::to_string(rays));
@@ -330,7 +332,7 @@ inline std::vector<float> bake_visibility(const PathTracer& tracer, const std::v
     const auto body = [&](const tbb::blocked_range<std::size_t>& range) {
         TraceContext context;
         for (std::size_t i = range.begin(); i != range.end(); ++i) {
-            RandomStream shift_rng(seed, i, 0x715B1700ull);
+            RandomStream shift_rng(seed, point_key(points[i]), 0x715B1700ull);
             double shift[2] = {shift_rng.uniform(), shift_rng.uniform()}, u[2];
             VisibilityAccumulator map;
             for (int r = 0; r < rays; ++r) {

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 
 #include <glm/geometric.hpp>
 #include <glm/vec2.hpp>
@@ -31,6 +32,21 @@ public:
 private:
     std::uint64_t state_;
 };
+
+/// The key of a point's random numbers: its position's float bits, hashed. A probe's bake then
+/// depends on where it is, never on its place in a list, the thread count or how the work is
+/// split into shards (two probes at one position are one probe and bake alike).
+inline std::uint64_t point_key(const glm::vec3& p) {
+    std::uint32_t bits[3];
+    static_assert(sizeof bits == sizeof(glm::vec3), "glm::vec3 is three floats");
+    std::memcpy(bits, &p, sizeof bits);
+    // -0 and +0 are one position.
+    for (auto& b : bits)
+        if (b == 0x80000000u) b = 0;
+    std::uint64_t h = 0x243F6A8885A308D3ull;
+    for (const auto b : bits) h = detail::splitmix64(h ^ b);
+    return h;
+}
 
 /// The R_d low-discrepancy sequence (Roberts 2018, "The unreasonable effectiveness of
 /// quasirandom sequences"): point n is frac(0.5 + n alpha_i) with alpha_i = phi_d^-(i+1) and phi_d

@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <string>
 #include <vector>
@@ -175,5 +176,56 @@ struct Scene {
         return false;
     }
 };
+
+/// A 64-bit hash of everything that a placement and a bake of the scene read: geometry,
+/// materials, lights, sky, volumes and bake settings (not the name). Two scenes with one hash
+/// bake alike; `probeplace merge` and `run --dense` compare it to tell a bake's scene from an
+/// edited one.
+inline std::uint64_t content_hash(const Scene& s) {
+    std::uint64_t h = 0x6A09E667F3BCC908ull;
+    const auto word = [&h](std::uint64_t v) {
+        // SplitMix64's finaliser on each word, chained: any change of a bit changes the hash.
+        std::uint64_t x = (h ^ v) + 0x9E3779B97F4A7C15ull;
+        x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+        x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+        h = x ^ (x >> 31);
+    };
+    const auto real = [&](float f) {
+        std::uint32_t bits;
+        std::memcpy(&bits, &f, sizeof bits);
+        word(bits);
+    };
+    const auto vec = [&](const glm::vec3& v) { real(v.x); real(v.y); real(v.z); };
+    word(s.vertices.size());
+    for (const auto& v : s.vertices) vec(v);
+    word(s.triangles.size());
+    for (std::size_t i = 0; i < s.triangles.size(); ++i) {
+        word(s.triangles[i].x); word(s.triangles[i].y); word(s.triangles[i].z);
+        word(i < s.triangle_material.size() ? s.triangle_material[i] : ~0ull);
+    }
+    word(s.materials.size());
+    for (const auto& m : s.materials) { vec(m.albedo); vec(m.emission); }
+    word(s.point_lights.size());
+    for (const auto& l : s.point_lights) { vec(l.position); vec(l.intensity); }
+    word(s.spot_lights.size());
+    for (const auto& l : s.spot_lights) { vec(l.position); vec(l.direction); vec(l.intensity); real(l.inner_angle_degrees); real(l.outer_angle_degrees); }
+    word(s.sun_lights.size());
+    for (const auto& l : s.sun_lights) { vec(l.direction); vec(l.irradiance); real(l.angular_radius_degrees); }
+    word(static_cast<std::uint64_t>(s.sky.type)); vec(s.sky.zenith); vec(s.sky.horizon); vec(s.sky.ground);
+    for (const auto* boxes : {&s.probe_volumes, &s.evaluation_volumes}) {
+        word(boxes->size());
+        for (const auto& b : *boxes) { vec(b.min); vec(b.max); }
+    }
+    const BakeSettings& b = s.bake;
+    for (const std::uint64_t v : {std::uint64_t(b.samples), std::uint64_t(b.batches), std::uint64_t(b.bounces),
+                                  std::uint64_t(b.russian_roulette_depth), std::uint64_t(b.indirect_only), b.seed,
+                                  std::uint64_t(b.virtual_offset), std::uint64_t(b.max_samples)})
+        word(v);
+    real(b.validity_threshold); real(b.virtual_offset_bias);
+    std::uint64_t target;
+    std::memcpy(&target, &b.noise_target, sizeof target);
+    word(target);
+    return h;
+}
 
 }  // namespace probeplace

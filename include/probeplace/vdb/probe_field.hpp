@@ -18,6 +18,9 @@
 ///       grid metadata `visibility_format` = "probeplace/visibility@1" (core/visibility.hpp).
 /// - grid "evaluation_points" (optional): one point per EP with P, index, position and, when
 ///   the set has a reference, reference (float, stride 3*count).
+/// - with FieldExtras (bake files: `probeplace bake`, its shards and dense.vdb): further probe
+///   attributes, a grid "validation_points" (P, index, position, reference, source_index) and a
+///   JSON text in the probes grid's metadata. Readers of probes@1 ignore them.
 /// Tetrahedra are not stored: they are a function of the positions (see delaunay.hpp) and the
 /// JSON form carries them for engines.
 #pragma once
@@ -39,15 +42,33 @@
 
 namespace probeplace {
 
+/// What a bake file adds to a probe field (docs/formats.md, "Bake files"). Every vector is empty
+/// or holds one value per probe (per held-out point for the held_out ones).
+struct FieldExtras {
+    std::string metadata_key;  ///< grid metadata of "probes" holding `metadata` (empty: none)
+    std::string metadata;      ///< a JSON text
+    std::vector<std::pair<std::string, std::vector<float>>> probe_floats;        ///< stride 1
+    std::vector<std::pair<std::string, std::vector<std::int32_t>>> probe_ints;   ///< stride 1
+    std::vector<glm::vec3> held_out;             ///< grid "validation_points"
+    std::vector<float> held_out_reference;       ///< rows as the coefficients, or empty
+    std::vector<std::int32_t> held_out_source;   ///< each point's index in the whole set, or empty
+};
+
 /// Writes the probe set as `.vdb` (see the file comment), through a temporary file and a
-/// rename. Throws FileError when the file cannot be written.
-PROBEPLACE_VDB_INLINE void write_probe_set_vdb(const std::string& path, const ProbeSet& s);
+/// rename, with `extras` when given. Throws FileError when the file cannot be written.
+PROBEPLACE_VDB_INLINE void write_probe_set_vdb(const std::string& path, const ProbeSet& s, const FieldExtras& extras = {});
 
 /// Reads a `.vdb` probe set. Missing grids, attributes of the wrong type or stride, and
 /// indices that are not a permutation give an InputError naming the file, grid and attribute.
 /// The file's layout is checked first; OpenVDB then decodes it in a child process under
 /// `limits` (io/sandbox.hpp), so that a damaged file is refused rather than crashing the caller.
 PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path, const DecodeLimits& limits = {});
+
+/// read_probe_set_vdb, and the extras named in `extras` (metadata_key, and the names of
+/// probe_floats and probe_ints, whose vectors it fills); a named one that is missing, or of
+/// the wrong type, gives an InputError naming the file, grid and attribute. The held-out grid
+/// is read when present.
+PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path, FieldExtras& extras, const DecodeLimits& limits = {});
 
 }  // namespace probeplace
 
@@ -287,7 +308,7 @@ inline std::string string_meta(const openvdb::GridBase& grid, const std::string&
 
 }  // namespace vdb_detail
 
-PROBEPLACE_VDB_INLINE void write_probe_set_vdb(const std::string& path, const ProbeSet& s) {
+PROBEPLACE_VDB_INLINE void write_probe_set_vdb(const std::string& path, const ProbeSet& s, const FieldExtras& extras) {
     openvdb::initialize();
     const openvdb::Index stride = static_cast<openvdb::Index>(s.row());
     openvdb::GridPtrVec grids;
@@ -313,12 +334,40 @@ PROBEPLACE_VDB_INLINE void write_probe_set_vdb(const std::string& path, const Pr
             probes->insertMeta("visibility_format", openvdb::StringMetadata(kVisibilityFormat));
         }
     }
+    const auto per_probe = [&](const std::string& name, std::size_t size) {
+        if (size != s.positions.size())
+            throw InputError(path + ": attribute \"" + name + "\" holds " + std::to_string(size) + " values for " +
+                             std::to_string(s.positions.size()) + " probes");
+    };
+    for (const auto& [name, values] : extras.probe_floats) {
+        per_probe(name, values.size());
+        vdb_detail::add_attribute(*probes, *index, name, values);
+    }
+    for (const auto& [name, values] : extras.probe_ints) {
+        per_probe(name, values.size());
+        vdb_detail::add_attribute(*probes, *index, name, values);
+    }
+    if (!extras.metadata_key.empty()) probes->insertMeta(extras.metadata_key, openvdb::StringMetadata(extras.metadata));
     probes->insertMeta("probeplace_format", openvdb::StringMetadata(kProbeSetFormat));
     probes->insertMeta("encoding", openvdb::StringMetadata(s.encoding));
     grids.push_back(probes);
     if (!s.evaluation_points.empty()) {
         auto eps = vdb_detail::point_grid(s.evaluation_points, &s.reference, "reference", stride, "evaluation_points", index);
         grids.push_back(eps);
+    }
+    if (!extras.held_out.empty()) {
+        if (!extras.held_out_reference.empty() && extras.held_out_reference.size() != extras.held_out.size() * s.row())
+            throw InputError(path + ": the validation points' reference holds " + std::to_string(extras.held_out_reference.size()) +
+                             " values for " + std::to_string(extras.held_out.size()) + " points");
+        auto held = vdb_detail::point_grid(extras.held_out, &extras.held_out_reference, "reference", stride, "validation_points", index);
+        if (!extras.held_out_source.empty()) {
+            if (extras.held_out_source.size() != extras.held_out.size())
+                throw InputError(path + ": the validation points' source_index holds " +
+                                 std::to_string(extras.held_out_source.size()) + " values for " +
+                                 std::to_string(extras.held_out.size()) + " points");
+            vdb_detail::add_attribute(*held, *index, "source_index", extras.held_out_source);
+        }
+        grids.push_back(held);
     }
     const std::string temporary = detail::temporary_name(path);
     const detail::RegisteredTemporary registered(temporary);  // removed on SIGINT and SIGTERM
@@ -338,7 +387,7 @@ PROBEPLACE_VDB_INLINE void write_probe_set_vdb(const std::string& path, const Pr
 }
 
 namespace vdb_detail {
-inline ProbeSet read_probe_set(const std::string& path);
+inline ProbeSet read_probe_set(const std::string& path, FieldExtras* extras);
 
 /// Every value a probe set holds is a finite float: NaN or inf in a coefficient, position,
 /// reference or noise value is refused, naming the grid, attribute and point.
@@ -361,10 +410,16 @@ inline void check_finite(const std::string& path, const char* grid, const std::v
 /// OpenVDB throws on a damaged file, an allocation past the limit, a crash or a hang becomes an
 /// InputError naming the file.
 PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path, const DecodeLimits& limits) {
+    FieldExtras none;
+    return read_probe_set_vdb(path, none, limits);
+}
+
+PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path, FieldExtras& extras, const DecodeLimits& limits) {
     openvdb::initialize();
     vdb_detail::check_file_layout(path);  // ours, in this process: it reads only the header
     const std::string bytes = decode_isolated(path, "OpenVDB", limits.with_format_bound(1100.0), [&] {
-        const ProbeSet s = vdb_detail::read_probe_set(path);
+        FieldExtras found = extras;
+        const ProbeSet s = vdb_detail::read_probe_set(path, &found);
         const std::size_t row = s.row();
         vdb_detail::check_finite(path, "probes", s.positions);
         vdb_detail::check_finite(path, "probes", "coefficients", s.coefficients, row);
@@ -383,6 +438,15 @@ PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path, const
         out.values(s.noise);
         out.values(s.invalid);
         out.values(s.visibility);
+        for (const auto& f : found.probe_floats) vdb_detail::check_finite(path, "probes", f.first.c_str(), f.second, 1);
+        vdb_detail::check_finite(path, "validation_points", found.held_out);
+        vdb_detail::check_finite(path, "validation_points", "reference", found.held_out_reference, row);
+        out.text(found.metadata);
+        for (const auto& f : found.probe_floats) out.values(f.second);
+        for (const auto& f : found.probe_ints) out.values(f.second);
+        out.values(found.held_out);
+        out.values(found.held_out_reference);
+        out.values(found.held_out_source);
         return out.take();
     });
     detail::ByteReader in(bytes);
@@ -397,11 +461,28 @@ PROBEPLACE_VDB_INLINE ProbeSet read_probe_set_vdb(const std::string& path, const
     s.noise = in.values<float>();
     s.invalid = in.values<std::uint32_t>();
     s.visibility = in.values<float>();
+    extras.metadata = in.text();
+    for (auto& f : extras.probe_floats) f.second = in.values<float>();
+    for (auto& f : extras.probe_ints) f.second = in.values<std::int32_t>();
+    extras.held_out = in.values<glm::vec3>();
+    extras.held_out_reference = in.values<float>();
+    extras.held_out_source = in.values<std::int32_t>();
     return s;
 }
 
 namespace vdb_detail {
-inline ProbeSet read_probe_set(const std::string& path) {
+/// Reads one per-point attribute of stride 1 (required) into input order.
+template <class T>
+std::vector<T> point_values(const Reader& r, const std::string& name, const std::string& type, std::size_t count) {
+    r.require(name, type, 1);
+    std::vector<T> out(count);
+    r.for_each(count, [&](std::size_t i, const openvdb::points::PointDataTree::LeafNodeType& leaf, openvdb::Index offset) {
+        out[i] = openvdb::points::AttributeHandle<T>(leaf.constAttributeArray(name)).get(offset);
+    });
+    return out;
+}
+
+inline ProbeSet read_probe_set(const std::string& path, FieldExtras* extras) {
     // read_probe_set_vdb, the only caller, checked the layout in its own process.
     const openvdb::GridPtrVecPtr grids = vdb_detail::read_grids(path, /*checked=*/false);
     auto find = [&](const std::string& name) -> openvdb::points::PointDataGrid::ConstPtr {
@@ -489,6 +570,37 @@ inline ProbeSet read_probe_set(const std::string& path) {
                 for (openvdb::Index k = 0; k < stride; ++k) s.reference[i * stride + k] = ref.get(offset, k);
             }
         });
+    }
+    if (extras) {
+        const std::size_t n = s.positions.size();
+        const vdb_detail::Reader r{path, "probes", probes.get()};
+        if (!extras->metadata_key.empty()) {
+            if (!probes->getMetadata<openvdb::StringMetadata>(extras->metadata_key))
+                throw InputError(path + ": grid \"probes\": no metadata \"" + extras->metadata_key +
+                                 "\" (not a file that probeplace bake wrote)");
+            extras->metadata = string_meta(*probes, extras->metadata_key);
+        }
+        for (auto& f : extras->probe_floats) f.second = point_values<float>(r, f.first, "float", n);
+        for (auto& f : extras->probe_ints) f.second = point_values<std::int32_t>(r, f.first, "int32", n);
+        if (const auto held = find("validation_points")) {
+            const vdb_detail::Reader h{path, "validation_points", held.get()};
+            h.require("index", "int32", 1);
+            h.require("position", "vec3s", 1);
+            const std::size_t m = static_cast<std::size_t>(openvdb::points::pointCount(held->tree()));
+            const bool has_reference = h.has("reference"), has_source = h.has("source_index");
+            if (has_reference) h.require("reference", "float", stride);
+            extras->held_out.resize(m);
+            if (has_reference) extras->held_out_reference.resize(m * stride);
+            h.for_each(m, [&](std::size_t i, const openvdb::points::PointDataTree::LeafNodeType& leaf, openvdb::Index offset) {
+                const openvdb::Vec3f p = openvdb::points::AttributeHandle<openvdb::Vec3f>(leaf.constAttributeArray("position")).get(offset);
+                extras->held_out[i] = {p.x(), p.y(), p.z()};
+                if (has_reference) {
+                    openvdb::points::AttributeHandle<float> ref(leaf.constAttributeArray("reference"));
+                    for (openvdb::Index k = 0; k < stride; ++k) extras->held_out_reference[i * stride + k] = ref.get(offset, k);
+                }
+            });
+            if (has_source) extras->held_out_source = point_values<std::int32_t>(h, "source_index", "int32", m);
+        }
     }
     return s;
 }
