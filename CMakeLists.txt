@@ -68,7 +68,8 @@ target_link_libraries(probeplace_io INTERFACE probeplace_core nlohmann_json::nlo
 add_library(probeplace_scene INTERFACE)
 add_library(probeplace::scene ALIAS probeplace_scene)
 set_target_properties(probeplace_scene PROPERTIES EXPORT_NAME scene)
-target_link_libraries(probeplace_scene INTERFACE probeplace_core probeplace_io OpenMeshCore OpenMeshTools TinyGLTF::TinyGLTF)
+target_link_libraries(probeplace_scene INTERFACE probeplace_core probeplace_io OpenMeshCore OpenMeshTools TinyGLTF::TinyGLTF
+                                                 meshoptimizer::meshoptimizer)
 
 add_library(probeplace_bake INTERFACE)
 add_library(probeplace::bake ALIAS probeplace_bake)

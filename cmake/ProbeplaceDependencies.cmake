@@ -6,6 +6,7 @@ find_package(nlohmann_json CONFIG REQUIRED)  # nlohmann_json::nlohmann_json
 find_package(Eigen3 3.3 CONFIG REQUIRED)     # Eigen3::Eigen (the refit layer)
 find_package(OpenMesh CONFIG REQUIRED)       # OpenMeshCore, OpenMeshTools (no version file)
 find_package(TinyGLTF CONFIG REQUIRED)       # TinyGLTF::TinyGLTF (glTF 2.0 scenes)
+find_package(meshoptimizer CONFIG REQUIRED)  # meshoptimizer::meshoptimizer (display meshes for the viewer)
 find_package(embree 3.13 CONFIG REQUIRED)    # embree
 # TBB must be found before OpenVDB's module folder is added: that folder ships an older FindTBB.
 find_package(TBB CONFIG REQUIRED)            # TBB::tbb

@@ -4,7 +4,18 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)  # Debian's libstb: stb_image_write's implementation
 
-add_executable(probeplace_cli probeplace/main.cpp probeplace/run.cpp probeplace/bake.cpp)
+# The viewer's page template and the three.js modules it embeds, compiled into the tool.
+set(_pp_viewer_inputs ${PROJECT_SOURCE_DIR}/viewer/viewer.html ${PROJECT_SOURCE_DIR}/third_party/three/three.core.js
+                      ${PROJECT_SOURCE_DIR}/third_party/three/three.module.js ${PROJECT_SOURCE_DIR}/third_party/three/OrbitControls.js)
+add_custom_command(OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/viewer_assets.cpp
+  COMMAND ${CMAKE_COMMAND} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/viewer_assets.cpp -DTEMPLATE=${PROJECT_SOURCE_DIR}/viewer/viewer.html
+          -DCORE=${PROJECT_SOURCE_DIR}/third_party/three/three.core.js -DMODULE=${PROJECT_SOURCE_DIR}/third_party/three/three.module.js
+          -DORBIT=${PROJECT_SOURCE_DIR}/third_party/three/OrbitControls.js -P ${PROJECT_SOURCE_DIR}/cmake/EmbedViewer.cmake
+  DEPENDS ${_pp_viewer_inputs} ${PROJECT_SOURCE_DIR}/cmake/EmbedViewer.cmake
+  COMMENT "Embedding the viewer page and three.js")
+
+add_executable(probeplace_cli probeplace/main.cpp probeplace/run.cpp probeplace/bake.cpp probeplace/view.cpp
+                              ${CMAKE_CURRENT_BINARY_DIR}/viewer_assets.cpp)
 set_target_properties(probeplace_cli PROPERTIES OUTPUT_NAME probeplace)
 target_link_libraries(probeplace_cli PRIVATE probeplace::knn probeplace::refit probeplace::io probeplace_vdb_compiled probeplace::bake
                                              CLI11::CLI11 PkgConfig::STB)

@@ -120,6 +120,12 @@ if(TARGET probeplace_cli)
                                                  PROBEPLACE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(test_shards probeplace_cli)
 
+  probeplace_test(test_viewer viewer test_viewer.cpp)
+  target_link_libraries(test_viewer PRIVATE probeplace::io probeplace::scene PkgConfig::STB_TEST)
+  target_compile_definitions(test_viewer PRIVATE PROBEPLACE_CLI="$<TARGET_FILE:probeplace_cli>")
+  add_dependencies(test_viewer probeplace_cli)
+  probeplace_uses_openmesh(test_viewer)
+
   probeplace_test(test_engines engines test_engines.cpp)
   target_link_libraries(test_engines PRIVATE probeplace::io probeplace::knn probeplace_vdb_compiled)
   target_compile_definitions(test_engines PRIVATE PROBEPLACE_CLI="$<TARGET_FILE:probeplace_cli>"

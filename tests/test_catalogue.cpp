@@ -28,6 +28,10 @@ using nlohmann::json;
 
 namespace {
 
+/// The files a successful `probeplace run` writes (dense.vdb, probes.json, .vdb, .ply, report.json,
+/// three PNGs, viewer.html, summary.txt).
+constexpr std::size_t kRunFiles = 10;
+
 std::string root() {
     static const std::string d = [] {
         const std::string p = ::testing::TempDir() + "/probeplace_catalogue_" + std::to_string(::getpid());
@@ -194,7 +198,7 @@ TEST(Catalogue, EveryFieldOfASceneMutated) {
             write(file, all[m].second(scene, json::json_pointer(ptr)));
             check_case("scene " + ptr + " " + all[m].first,
                        "run " + file + " --out " + out + " --spacing 0.6 --eps 100 --validation-eps 50 --samples 64", out,
-                       "scene.json", 9u, tally, {file, at("quad.obj")});
+                       "scene.json", kRunFiles, tally, {file, at("quad.obj")});
         }
     std::printf("scene catalogue: %d cases, %d accepted, %d refused\n", tally.cases, tally.accepted, tally.refused);
     EXPECT_GT(tally.cases, 80);
@@ -271,7 +275,7 @@ TEST(Catalogue, EveryNumberOptionGivenBadNumbers) {
         {"run --builtin cornell-box --out " + out,
          {"--spacing", "--surface-distance", "--eps", "--validation-eps", "--target-count", "--target-fraction", "--tolerance",
           "--samples", "--bounces", "--seed", "--threads", "--memory-limit", "--time-limit"},
-         9},
+         kRunFiles},
     };
     // A run that stays valid is kept small: these are given unless they are the option tested.
     const std::vector<std::pair<std::string, std::string>> small_run = {
@@ -281,7 +285,7 @@ TEST(Catalogue, EveryNumberOptionGivenBadNumbers) {
         for (const std::string& option : c.options)
             for (const std::string& value : values) {
                 std::string args = c.prefix;
-                if (c.complete == 9)
+                if (c.complete == kRunFiles)
                     for (const auto& [o, v] : small_run)
                         if (o != option) args += " " + o + " " + v;
                 check_case(option + " " + value, args + " " + option + " " + value, out, option, c.complete, tally, {dense_path});

@@ -202,6 +202,56 @@ TEST(Run, NoiseTargetBakesAdaptivelyAndReportsTheSamples) {
     EXPECT_EQ(fixed["samples_per_probe"]["max"].get<int>(), 512);
 }
 
+// Two-stage baking: the dense set at 128 paths for the selection, the kept probes again at the
+// run's 512. Oracle: the single-stage run's dense.vdb (another process, baked at 512 from
+// scratch): each kept probe's final coefficients are that bake's at the same position, bit for
+// bit, since every probe's numbers follow its position.
+TEST(Run, TwoStageBakesTheKeptProbesAgainAtTheFinalQuality) {
+    const std::string d = root() + "/two-stage";
+    const Result r = run(kSmall + " --draft-samples 128 --out " + d);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const ProbeSet kept = parse_probe_set(read_file(d + "/probes.json"), "probes.json");
+    const ProbeSet full = read_probe_set_vdb(small_run() + "/dense.vdb");
+    const ProbeSet draft = read_probe_set_vdb(d + "/dense.vdb");
+    const std::size_t row = kept.row();
+    ASSERT_GT(kept.positions.size(), 10u);
+    std::size_t matched = 0;
+    for (std::size_t i = 0; i < kept.positions.size(); ++i) {
+        // A probe near the validity threshold may be valid at 128 paths and not at 512.
+        const auto at = std::find(full.positions.begin(), full.positions.end(), kept.positions[i]);
+        if (at == full.positions.end()) continue;
+        const std::size_t j = static_cast<std::size_t>(at - full.positions.begin());
+        EXPECT_TRUE(std::equal(kept.coefficients.begin() + i * row, kept.coefficients.begin() + (i + 1) * row,
+                               full.coefficients.begin() + j * row)) << i;
+        EXPECT_EQ(kept.noise[i], full.noise[j]);
+        // ... and not the draft's.
+        const auto d_at = std::find(draft.positions.begin(), draft.positions.end(), kept.positions[i]);
+        ASSERT_NE(d_at, draft.positions.end());
+        EXPECT_NE(draft.noise[static_cast<std::size_t>(d_at - draft.positions.begin())], kept.noise[i]);
+        ++matched;
+    }
+    EXPECT_GE(matched, kept.positions.size() * 9 / 10);
+    const json report = json::parse(read_file(d + "/report.json"));
+    const json& stages = report["bake"]["stages"];
+    EXPECT_EQ(stages["draft"]["samples"], 128);
+    EXPECT_EQ(stages["draft"]["probes"], draft.positions.size());
+    EXPECT_EQ(stages["final"]["samples"], 512);
+    EXPECT_EQ(stages["final"]["probes"], kept.positions.size());
+    EXPECT_LT(stages["final"]["mean_noise"].get<double>(), stages["draft"]["mean_noise"].get<double>());
+    EXPECT_DOUBLE_EQ(stages["final"]["kept_ground_truth_error_percent"].get<double>(),
+                     report["ground_truth_error_percent"].get<double>());
+    EXPECT_TRUE(stages["draft"]["kept_ground_truth_error_percent"].is_number());
+    EXPECT_EQ(report["bake"]["samples"], 128);
+    EXPECT_NE(read_file(d + "/summary.txt").find("two-stage bake"), std::string::npos);
+    // Refused, naming the option: with --refit, with --dense, below the batch count.
+    for (const std::string& bad : {std::string(" --draft-samples 128 --refit"), std::string(" --draft-samples 128 --dense ") + small_run() + "/dense.vdb",
+                                   std::string(" --draft-samples 8")}) {
+        const Result b = run(kSmall + bad + " --out " + root() + "/two-stage-refused");
+        EXPECT_EQ(b.code, 2) << bad << "\n" << b.err;
+        EXPECT_NE(b.err.find("--draft-samples"), std::string::npos) << b.err;
+    }
+}
+
 TEST(Run, BadInputFailsClearlyAndWritesNothing) {
     struct Case {
         std::string args, expect;

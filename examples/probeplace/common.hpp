@@ -6,6 +6,7 @@
 #include <probeplace/io/probe_set.hpp>
 #include <probeplace/knn.hpp>
 #include <probeplace/refit.hpp>
+#include <probeplace/scene/scene.hpp>
 #include <probeplace/simplify_probe_set.hpp>
 #include <probeplace/vdb.hpp>
 
@@ -329,5 +330,25 @@ struct MergeOptions {
     double memory_limit_gb = 4.0;
 };
 int merge_command(const MergeOptions& options);
+/// probeplace view: the 3D viewer page for an output folder.
+struct ViewOptions {
+    std::string dir, out;
+    std::size_t max_triangles = 200000, max_eps = 20000;
+    double memory_limit_gb = 4.0;
+};
+int view_command(const ViewOptions& options);
+/// What the viewer page shows (view.cpp; `run` fills it from memory, `view` from the files).
+struct ViewerInput {
+    const pp::Scene* scene = nullptr;
+    const pp::ProbeSet* dense = nullptr;
+    const pp::ProbeSet* kept = nullptr;  ///< with source_indices into the dense set and tetrahedra
+    std::string kept_source = "the kept set";
+    const pp::RemovalRecord* record = nullptr;
+    pp::MetricSettings metric;
+    std::string criterion, reference, connectivity = "delaunay";
+    double tolerance = -1.0, lattice = 0.0;
+    std::size_t max_triangles = 200000, max_eps = 20000;
+};
+std::string viewer_page_for(const ViewerInput& input);
 
 }  // namespace probeplace_cli

@@ -460,6 +460,10 @@ int main(int argc, char** argv) {
     run_cmd->add_option("--target-fraction", r.target_fraction, "stop at this fraction of the dense set")->excludes(run_count)->check(number_in(0, 1, true));
     run_cmd->add_option("--tolerance", r.tolerance, "maximum error in percent (negative: none)")->capture_default_str()->check(number_in(-kHuge, kHuge));
     run_cmd->add_option("--export", r.export_engines, "engine files in the folder: godot (probes.tres, probes.tscn), unity (unity-probes.json), or godot,unity");
+    run_cmd->add_option("--draft-samples", r.draft_samples,
+                        "two-stage baking: the dense set at this many paths per probe for the selection, then the kept probes "
+                        "again at the final quality (--samples, --bake-quality, --noise-target)")
+        ->check(integer_in(1, 1 << 30));
     run_cmd->add_option("--dense", r.dense, "continue from a bake's dense.vdb (probeplace bake or merge, or an earlier run) instead of baking; "
                         "the scene and setup options must be the bake's");
 
@@ -468,6 +472,16 @@ int main(int argc, char** argv) {
     auto* bake_cmd = app.add_subcommand("bake", "the Setup stage alone: place, bake and scatter EPs into DIR/dense.vdb, or one shard of it");
     setup_options(bake_cmd, b);
     bake_cmd->add_option("--shard", shard, "bake only shard K of N (K from 0) into DIR/shard-K-of-N.vdb; probeplace merge joins them");
+
+    ViewOptions vo;
+    auto* view_cmd = app.add_subcommand("view", "write the 3D viewer page (DIR/viewer.html) for the output folder of probeplace run");
+    view_cmd->add_option("dir", vo.dir, "the output folder of probeplace run")->required();
+    view_cmd->add_option("--out", vo.out, "the page to write (default DIR/viewer.html)");
+    view_cmd->add_option("--max-triangles", vo.max_triangles, "triangles of the scene shown (meshoptimizer simplifies past this)")
+        ->capture_default_str()->check(integer_in(1, 100000000));
+    view_cmd->add_option("--max-eps", vo.max_eps, "EPs shown (an even subsample past this)")->capture_default_str()->check(integer_in(1, 10000000));
+    view_cmd->add_option("--memory-limit", vo.memory_limit_gb, "GB the .vdb and scene decoders may take")
+        ->capture_default_str()->check(number_in(0, kHuge, true));
 
     MergeOptions mo;
     auto* merge_cmd = app.add_subcommand("merge", "join the shards of one bake into dense.vdb, identical to an unsharded bake");
@@ -489,6 +503,7 @@ int main(int argc, char** argv) {
         if (run_cmd->parsed()) return run_pipeline(r);
         if (bake_cmd->parsed()) return bake_command(b, shard);
         if (merge_cmd->parsed()) return merge_command(mo);
+        if (view_cmd->parsed()) return view_command(vo);
         if (synth_cmd->parsed()) return synth(o);
         if (export_cmd->parsed()) return export_probes(o, ex);
         if (simplify_cmd->parsed()) {

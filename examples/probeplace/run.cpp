@@ -17,7 +17,7 @@ namespace {
 
 /// What probeplace run writes into its folder.
 constexpr const char* kRunOutputs[] = {"dense.vdb", "probes.json", "probes.vdb", "probes.ply", "report.json",
-                                       "error_curve.png", "views.png", "slices.png", "summary.txt"};
+                                       "error_curve.png", "views.png", "slices.png", "viewer.html", "summary.txt"};
 
 /// Per-probe display colour: irradiance facing up, tonemapped with the set's exposure.
 template <class E>
@@ -257,7 +257,29 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     }
     const pp::SimplifyResult& r = refit ? refit->result : gated.result;
     const std::vector<std::uint32_t>& kept = r.kept_ids;
-    const pp::ProbeSet& out = r.kept;
+    pp::ProbeSet out = r.kept;
+    // Two-stage baking: the kept probes baked again at the final quality, where they are (the
+    // draft stage's virtual offsets stay). Each probe's numbers follow its position, so these
+    // are the bits a single-stage bake at the final quality gives the same probes.
+    std::vector<float> draft_coefficients;
+    if (o.draft_samples > 0) {
+        pp::BakeSettings final_settings = bake_settings(o, s.scene);
+        final_settings.virtual_offset = false;
+        stages.begin("final bake of " + std::to_string(out.positions.size()) + " kept probes");
+        const pp::BakeResult final_bake = pp::bake_points<E>(s.tracing->tracer, out.positions, final_settings, bake_options(o, stages));
+        const double seconds = stages.end();
+        check_bake_finite(s, final_bake.coefficients);
+        draft_coefficients = out.coefficients;
+        out.coefficients = final_bake.coefficients;
+        out.noise = final_bake.noise;
+        double noise = 0.0;
+        for (const float v : final_bake.noise) noise += v / double(std::max<std::size_t>(1, final_bake.noise.size()));
+        s.bake["stages"] = {{"draft", {{"probes", n}, {"samples", o.draft_samples}, {"seconds", s.bake["seconds"]},
+                                       {"rays", s.bake["rays"]}, {"mean_noise", s.bake["mean_noise"]}}},
+                            {"final", {{"probes", out.positions.size()}, {"samples", final_settings.samples},
+                                       {"noise_target", final_settings.noise_target > 0 ? json(final_settings.noise_target) : json(nullptr)},
+                                       {"seconds", seconds}, {"rays", final_bake.rays}, {"mean_noise", noise}}}};
+    }
 
     stages.begin("evaluate");
     const pp::MetricSettings& ms = q.metric;
@@ -288,6 +310,14 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
             truth);
     }
     const pp::ErrorFigures dense_truth = pp::error_figures<E>(ms, dense_at_validation, truth);
+    std::optional<pp::ErrorFigures> draft_truth;  // two-stage: the kept probes with their draft coefficients
+    if (!draft_coefficients.empty()) {
+        auto draft_probes = probes;
+        const auto rows = pp::coefficient_rows<E>(draft_coefficients);
+        for (std::size_t i = 0; i < kept.size(); ++i) draft_probes[kept[i]] = rows[i];
+        draft_truth = pp::error_figures<E>(
+            ms, pp::interpolate_subset<E, C>(s.dense.positions, kept, draft_probes, s.validation, r.lattice, neighbours, visibility), truth);
+    }
     const double ground_truth_error = kept_truth.metric_percent;
     const double dense_ground_truth_error = dense_truth.metric_percent;
     const double training_error = r.error_percent;
@@ -303,6 +333,24 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     const std::string error_curve_png = draw_error_curve(record, n, o.tolerance);
     const std::string views_png = draw_views(s.scene, s.dense.positions, out.positions, colours);
     const std::string slices_png = draw_slices<E, C>(s, all, kept, final_probes, r.lattice, neighbours, ms, exposure);
+    stages.end();
+
+    stages.begin("viewer");
+    std::string viewer_html;
+    {
+        ViewerInput in;
+        in.scene = &s.scene;
+        in.dense = &s.dense;
+        in.kept = &out;
+        in.record = &record;
+        in.metric = ms;
+        in.criterion = o.criterion;
+        in.reference = o.reference;
+        in.tolerance = o.tolerance;
+        in.connectivity = o.connectivity;
+        in.lattice = r.lattice;
+        viewer_html = viewer_page_for(in);
+    }
     stages.end();
 
     json report = simplification_report(r, q, n, s.dense.evaluation_points.size(), s.validation.size());
@@ -324,6 +372,8 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     };
     report["ground_truth"] = {{"points", kept_truth.points}, {"criterion", o.criterion},
                               {"kept", figures_json(kept_truth)}, {"dense", figures_json(dense_truth)}};
+    if (draft_truth) report["bake"]["stages"]["draft"]["kept_ground_truth_error_percent"] = draft_truth->metric_percent;
+    if (draft_truth) report["bake"]["stages"]["final"]["kept_ground_truth_error_percent"] = kept_truth.metric_percent;
     report["refit"] = nullptr;
     if (refit) {
         report["refit"] = refit_report(refit->refit);
@@ -393,6 +443,15 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
         std::snprintf(line, sizeof line, "bake              %d samples/probe, mean noise %.3f%%, %.1f s\n",
                       s.bake.value("samples", 0), 100.0 * s.bake.value("mean_noise", 0.0), s.bake.value("seconds", 0.0));
     summary += line;
+    if (draft_truth) {
+        const json& f = s.bake["stages"]["final"];
+        std::snprintf(line, sizeof line,
+                      "two-stage bake    dense at %d paths, then the %zu kept probes at %d paths in %.1f s; ground truth: "
+                      "kept %.3f%% with the final coefficients, %.3f%% with the draft ones\n",
+                      o.draft_samples, out.positions.size(), f.value("samples", 0), f.value("seconds", 0.0), kept_truth.metric_percent,
+                      draft_truth->metric_percent);
+        summary += line;
+    }
     std::snprintf(line, sizeof line, "simplify          %.2f s; total %.1f s\n", stages.timings.value("simplify", 0.0),
                   [&] { double t = 0; for (auto& item : stages.timings.items()) t += item.value().template get<double>(); return t; }());
     summary += line;
@@ -407,6 +466,7 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     files.stage(dir + "error_curve.png", error_curve_png);
     files.stage(dir + "views.png", views_png);
     files.stage(dir + "slices.png", slices_png);
+    files.stage(dir + "viewer.html", viewer_html);
     {
         // Engine files: the Godot bounds hold every EP, training and validation (where objects are lit).
         const EngineChoice engines = EngineChoice::parse(o.export_engines, "--export");
@@ -438,6 +498,13 @@ int pipeline(const RunOptions& o) {
         files.declare(o.out + "/probes.tscn", "--export godot");
     }
     if (engines.unity) files.declare(o.out + "/unity-probes.json", "--export unity");
+    if (o.draft_samples > 0) {
+        if (!o.dense.empty()) throw pp::InputError("--draft-samples: has no effect with --dense (the dense set is baked already)");
+        if (o.refit)
+            throw pp::InputError("--draft-samples: cannot be combined with --refit (the refit fits the kept coefficients to the "
+                                 "draft dense set, and the final bake would replace them)");
+        if (o.draft_samples < 16) throw pp::InputError("--draft-samples: at least the 16 batches of the noise estimate, got " + std::to_string(o.draft_samples));
+    }
     StageReporter stages;
     Setup s = prepare(o, stages);
     return pp::with_encoding(o.encoding, [&](auto encoding) {

@@ -128,6 +128,18 @@ inline pp::BakeSettings bake_settings(const RunOptions& o, const pp::Scene& scen
     return settings;
 }
 
+/// The dense probes' bake settings: the run's, or with --draft-samples (two-stage baking) that
+/// many paths, fixed, for the selection (the kept probes and the ground truth take the run's).
+inline pp::BakeSettings probe_bake_settings(const RunOptions& o, const pp::Scene& scene) {
+    pp::BakeSettings settings = bake_settings(o, scene);
+    if (o.draft_samples > 0) {
+        settings.samples = o.draft_samples;
+        settings.noise_target = 0.0;
+        settings.max_samples = 0;
+    }
+    return settings;
+}
+
 inline std::string number_text(double v) {
     char text[32];
     std::snprintf(text, sizeof text, "%.4g", v);
@@ -281,7 +293,7 @@ inline Setup prepare(const RunOptions& o, StageReporter& stages, const pp::Scene
     const pp::ResourceBudget budget = budget_of(o.memory_limit_gb, o.time_limit_hours);
     const double row = 3.0 * pp::coefficient_count(o.encoding);
     const std::string spacing_text = (o.spacing > 0 ? "--spacing " : "the default spacing ") + number_text(s.spacing);
-    const pp::BakeSettings bake = bake_settings(o, s.scene);
+    const pp::BakeSettings bake = probe_bake_settings(o, s.scene);
     const auto require_probes = [&](double n, const std::string& origin) {
         pp::require_memory(budget, "placing about " + number_text(n) + " probes (" + origin + ")",
                            pp::estimate::placement_bytes(n) + pp::estimate::simplify_bytes(n, 0.0, row));
@@ -469,7 +481,7 @@ pp::BakeShard bake_shard(const RunOptions& o, const Setup& s, const pp::ShardSpe
     const std::string part = spec.whole() ? "" : " (shard " + spec.text() + ")";
     const pp::PathTracer& tracer = s.tracing->tracer;
     stages.begin("bake " + std::to_string(probes.size()) + " probes" + part);
-    shard.probes = pp::bake_points<E>(tracer, probes, bake_settings(o, s.scene), bake_options(o, stages));
+    shard.probes = pp::bake_points<E>(tracer, probes, probe_bake_settings(o, s.scene), bake_options(o, stages));
     shard.seconds = stages.end();
     check_bake_finite(s, shard.probes.coefficients);
     if (o.visibility == "on") {
@@ -500,7 +512,7 @@ pp::BakeShard bake_shard(const RunOptions& o, const Setup& s, const pp::ShardSpe
 template <class E>
 void adopt_bake(const RunOptions& o, Setup& s, const pp::JoinedBake& joined, std::uint32_t shards) {
     const pp::BakeResult& baked = joined.probes;
-    const pp::BakeSettings settings = bake_settings(o, s.scene);
+    const pp::BakeSettings settings = probe_bake_settings(o, s.scene);
     s.dense = pp::ProbeSet{};
     s.dense.encoding = E::kName;
     const std::size_t row = 3 * E::kCount;
