@@ -82,16 +82,23 @@ set_target_properties(probeplace_vdb PROPERTIES EXPORT_NAME vdb)
 target_link_libraries(probeplace_vdb INTERFACE probeplace_core OpenVDB::openvdb)
 # OpenVDB's headers are not ours to keep -Wpedantic clean; consumers see them as system headers.
 
+# Report pictures (error curve, layer views, slices) as PNG: stb's easy_font and image_write.
+add_library(probeplace_pictures INTERFACE)
+add_library(probeplace::pictures ALIAS probeplace_pictures)
+set_target_properties(probeplace_pictures PROPERTIES EXPORT_NAME pictures)
+target_link_libraries(probeplace_pictures INTERFACE probeplace_knn PkgConfig::probeplace_stb)
+
 add_library(probeplace_all INTERFACE)
 add_library(probeplace::probeplace ALIAS probeplace_all)
 set_target_properties(probeplace_all PROPERTIES EXPORT_NAME probeplace)
 target_link_libraries(probeplace_all INTERFACE
-  probeplace_core probeplace_knn probeplace_refit probeplace_io probeplace_scene probeplace_bake probeplace_vdb)
+  probeplace_core probeplace_knn probeplace_refit probeplace_io probeplace_scene probeplace_bake probeplace_vdb
+  probeplace_pictures)
 
 # ---------------------------------------------------------------- install and package
 install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(TARGETS probeplace_core probeplace_knn probeplace_refit probeplace_io probeplace_scene probeplace_bake
-                probeplace_vdb probeplace_all
+                probeplace_vdb probeplace_pictures probeplace_all
         EXPORT probeplaceTargets)
 set(PROBEPLACE_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/probeplace)
 install(EXPORT probeplaceTargets NAMESPACE probeplace:: DESTINATION ${PROBEPLACE_CMAKE_DIR})

@@ -7,6 +7,10 @@ find_package(Eigen3 3.3 CONFIG REQUIRED)     # Eigen3::Eigen (the refit layer)
 find_package(OpenMesh CONFIG REQUIRED)       # OpenMeshCore, OpenMeshTools (no version file)
 find_package(TinyGLTF CONFIG REQUIRED)       # TinyGLTF::TinyGLTF (glTF 2.0 scenes)
 find_package(meshoptimizer CONFIG REQUIRED)  # meshoptimizer::meshoptimizer (display meshes for the viewer)
+find_package(PkgConfig REQUIRED)
+if(NOT TARGET PkgConfig::probeplace_stb)     # Debian's libstb: stb_image_write (the pictures layer)
+  pkg_check_modules(probeplace_stb REQUIRED IMPORTED_TARGET GLOBAL stb)
+endif()
 find_package(embree 3.13 CONFIG REQUIRED)    # embree
 # TBB must be found before OpenVDB's module folder is added: that folder ships an older FindTBB.
 find_package(TBB CONFIG REQUIRED)            # TBB::tbb

@@ -1,8 +1,6 @@
 find_package(CLI11 CONFIG REQUIRED)
 
 # The command-line tool: strings the library's stages together.
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)  # Debian's libstb: stb_image_write's implementation
 
 # The viewer's page template and the three.js modules it embeds, compiled into the tool.
 set(_pp_viewer_inputs ${PROJECT_SOURCE_DIR}/viewer/viewer.html ${PROJECT_SOURCE_DIR}/third_party/three/three.core.js
@@ -18,7 +16,7 @@ add_executable(probeplace_cli probeplace/main.cpp probeplace/run.cpp probeplace/
                               ${CMAKE_CURRENT_BINARY_DIR}/viewer_assets.cpp)
 set_target_properties(probeplace_cli PROPERTIES OUTPUT_NAME probeplace)
 target_link_libraries(probeplace_cli PRIVATE probeplace::knn probeplace::refit probeplace::io probeplace_vdb_compiled probeplace::bake
-                                             CLI11::CLI11 PkgConfig::STB)
+                                             CLI11::CLI11 probeplace::pictures)
 probeplace_own_target(probeplace_cli)
 probeplace_uses_openmesh(probeplace_cli)
 

@@ -180,6 +180,8 @@ TEST(Run, SameSeedSameBytesForOneAndTwoThreads) {
     const Result r = run(kSmall + " --threads 1 --out " + one);
     ASSERT_EQ(r.code, 0) << r.err;
     EXPECT_EQ(read_file(one + "/probes.json"), read_file(small_run() + "/probes.json"));
+    for (const char* f : {"error_curve.png", "views.png", "slices.png"})  // the pictures are deterministic too
+        EXPECT_EQ(read_file(one + "/" + f), read_file(small_run() + "/" + f)) << f;
 }
 
 // --noise-target: the bake stops each probe at its noise target (or the most samples), and the

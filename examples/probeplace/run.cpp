@@ -4,8 +4,11 @@
 //   error_curve.png, views.png, slices.png.
 // Everything is computed first and written at the end, each file through a temporary name and a
 // rename: an error or Ctrl-C leaves DIR with complete files only (and no new ones).
-#include "pictures.hpp"
 #include "setup.hpp"
+
+#include <probeplace/pictures/figures.hpp>
+
+namespace pictures = probeplace::pictures;
 
 #include <map>
 #include <random>
@@ -19,151 +22,12 @@ namespace {
 constexpr const char* kRunOutputs[] = {"dense.vdb", "probes.json", "probes.vdb", "probes.ply", "report.json",
                                        "error_curve.png", "views.png", "slices.png", "viewer.html", "summary.txt"};
 
-/// Per-probe display colour: irradiance facing up, tonemapped with the set's exposure.
+/// Per-probe display colour for probes.ply: irradiance facing up, tonemapped with the set's exposure.
 template <class E>
 std::vector<pictures::Colour> probe_colours(const std::vector<typename E::Coefficients>& probes, float exposure) {
     std::vector<pictures::Colour> out;
     for (const auto& c : probes) out.push_back(pictures::tonemap(pp::irradiance<E>(c, glm::dvec3(0, 1, 0)), exposure));
     return out;
-}
-
-template <class E>
-float exposure_of(const std::vector<typename E::Coefficients>& probes) {
-    std::vector<float> lum;
-    for (const auto& c : probes) {
-        const glm::vec3 e = pp::irradiance<E>(c, glm::dvec3(0, 1, 0));
-        lum.push_back(0.25f * (e.x + 2.0f * e.y + e.z));
-    }
-    if (lum.empty()) return 1.0f;
-    std::nth_element(lum.begin(), lum.begin() + lum.size() / 2, lum.end());
-    return lum[lum.size() / 2] > 0.0f ? 1.0f / lum[lum.size() / 2] : 1.0f;
-}
-
-std::string draw_error_curve(const pp::RemovalRecord& record, std::size_t dense_count, double tolerance) {
-    pictures::Image image(900, 560);
-    // At least 0.01% high: a tolerance of 1e-300 still gives a readable axis.
-    double top = std::max({tolerance > 0 ? tolerance * 1.2 : 1.0, record.initial_error, 1e-2});
-    for (double e : record.error_after) top = std::max(top, e);
-    const double kept_min = double(dense_count - record.order.size());
-    pictures::Plot plot{image, std::max(0.0, kept_min - 0.05 * dense_count), double(dense_count), 0.0, top * 1.05};
-    plot.axes("ERROR AGAINST PROBES KEPT", "probes kept", "error %");
-    double x = double(dense_count), y = record.initial_error;
-    for (std::size_t i = 0; i < record.error_after.size(); ++i) {
-        const double nx = double(dense_count - i - 1), ny = record.error_after[i];
-        image.line(plot.px(x), plot.py(y), plot.px(nx), plot.py(ny), {0.1f, 0.3f, 0.8f});
-        x = nx;
-        y = ny;
-    }
-    image.disc(plot.px(x), plot.py(y), 4, {0.1f, 0.3f, 0.8f});
-    if (tolerance > 0) {
-        image.line(plot.px(plot.x0), plot.py(tolerance), plot.px(plot.x1), plot.py(tolerance), {0.85f, 0.1f, 0.1f}, 6);
-        image.text(plot.px(plot.x0) + 8, plot.py(tolerance) - 18, "tolerance " + pictures::format_number(tolerance) + "%",
-                   {0.85f, 0.1f, 0.1f});
-    }
-    return image.png();
-}
-
-/// Top (x-z) and side (x-y) orthographic views: scene edges, dense probes grey, kept probes as
-/// discs in their irradiance colour.
-std::string draw_views(const pp::Scene& scene, const std::vector<glm::vec3>& dense, const std::vector<glm::vec3>& kept,
-                       const std::vector<pictures::Colour>& colours) {
-    const int panel = 560, gap = 20, header = 40;
-    pictures::Image image(2 * panel + 3 * gap, panel + header + gap, pictures::Colour(0.97f));
-    pp::Box b = scene.bounds();
-    for (const auto& p : dense) {
-        b.min = glm::min(b.min, p);
-        b.max = glm::max(b.max, p);
-    }
-    const glm::vec3 e = b.max - b.min;
-    const float extent = std::max({e.x, e.y, e.z, 1e-6f});
-    const int axes[2][2] = {{0, 2}, {0, 1}};
-    const char* titles[2] = {"TOP (X-Z)", "SIDE (X-Y)"};
-    std::size_t edge_budget = 400000;  // cap the drawn edges on huge scenes (Sponza): every triangle once
-    const std::size_t stride = std::max<std::size_t>(1, scene.triangles.size() * 3 / edge_budget);
-    for (int v = 0; v < 2; ++v) {
-        const int ox = gap + v * (panel + gap), oy = header;
-        const int ax = axes[v][0], ay = axes[v][1];
-        const auto map = [&](const glm::vec3& p, double& x, double& y) {
-            x = ox + 10 + (p[ax] - b.min[ax]) / extent * (panel - 20);
-            y = oy + panel - 10 - (p[ay] - b.min[ay]) / extent * (panel - 20);
-        };
-        image.rect(ox, oy, ox + panel, oy + panel, pictures::Colour(1.0f));
-        image.text(ox, 12, titles[v], pictures::Colour(0.1f));
-        for (std::size_t t = 0; t < scene.triangles.size(); t += stride)
-            for (int k = 0; k < 3; ++k) {
-                double x0, y0, x1, y1;
-                map(scene.vertices[scene.triangles[t][k]], x0, y0);
-                map(scene.vertices[scene.triangles[t][(k + 1) % 3]], x1, y1);
-                image.line(x0, y0, x1, y1, pictures::Colour(0.72f));
-            }
-        for (const auto& p : dense) {
-            double x, y;
-            map(p, x, y);
-            image.disc(x, y, 1.2, pictures::Colour(0.55f));
-        }
-        for (std::size_t i = 0; i < kept.size(); ++i) {
-            double x, y;
-            map(kept[i], x, y);
-            image.disc(x, y, 5.0, pictures::Colour(0.05f));
-            image.disc(x, y, 3.8, colours[i]);
-        }
-    }
-    return image.png();
-}
-
-/// A horizontal slice through the probe volume at mid-height: dense irradiance, simplified
-/// irradiance (facing up) and the metric's per-point error between them.
-template <class E, class C>
-std::string draw_slices(const Setup& s, const std::vector<std::uint32_t>& all, const std::vector<std::uint32_t>& kept,
-                        const std::vector<typename E::Coefficients>& probes, double lattice, int neighbours,
-                        const pp::MetricSettings& ms, float exposure) {
-    pp::PlacementBox b = s.volumes[0];
-    for (const auto& v : s.volumes) {
-        b.min = glm::min(b.min, v.min);
-        b.max = glm::max(b.max, v.max);
-    }
-    const float y = 0.5f * (b.min.y + b.max.y);
-    const int n = 200;
-    const float ex = b.max.x - b.min.x, ez = b.max.z - b.min.z, step = std::max(ex, ez) / n;
-    const int nx = std::max(2, static_cast<int>(ex / step)), nz = std::max(2, static_cast<int>(ez / step));
-    std::vector<glm::vec3> points;
-    for (int j = 0; j < nz; ++j)
-        for (int i = 0; i < nx; ++i) points.push_back({b.min.x + (i + 0.5f) * step, y, b.min.z + (j + 0.5f) * step});
-    const std::vector<float>* visibility = s.dense.visibility.empty() ? nullptr : &s.dense.visibility;
-    const auto dense = pp::interpolate_subset<E, C>(s.dense.positions, all, probes, points, lattice, neighbours, visibility);
-    const auto simple = pp::interpolate_subset<E, C>(s.dense.positions, kept, probes, points, lattice, neighbours, visibility);
-    pp::Metric<E> metric(ms);
-    metric.set_reference(dense.data(), dense.size());
-    std::vector<double> error(points.size());
-    double worst = 1e-9;
-    for (std::size_t i = 0; i < points.size(); ++i) {
-        error[i] = metric.to_percent(metric.point_error(i, simple[i])) * double(points.size());
-        worst = std::max(worst, error[i]);
-    }
-    const int scale = std::max(1, 300 / std::max(nx, nz)), header = 40, gap = 20;
-    const int pw = nx * scale, ph = nz * scale;
-    pictures::Image image(3 * pw + 4 * gap, ph + header + 50, pictures::Colour(0.97f));
-    const char* titles[3] = {"DENSE", "SIMPLIFIED", "ERROR %"};
-    for (int panel = 0; panel < 3; ++panel) {
-        const int ox = gap + panel * (pw + gap);
-        image.text(ox, 12, titles[panel], pictures::Colour(0.1f));
-        for (int j = 0; j < nz; ++j)
-            for (int i = 0; i < nx; ++i) {
-                const std::size_t k = std::size_t(j) * nx + i;
-                const pictures::Colour c =
-                    panel == 0 ? pictures::tonemap(pp::irradiance<E>(dense[k], glm::dvec3(0, 1, 0)), exposure)
-                    : panel == 1 ? pictures::tonemap(pp::irradiance<E>(simple[k], glm::dvec3(0, 1, 0)), exposure)
-                                 : pictures::heat(error[k] / worst);
-                image.rect(ox + i * scale, header + (nz - 1 - j) * scale, ox + (i + 1) * scale, header + (nz - j) * scale, c);
-            }
-    }
-    const int ox = gap + 2 * (pw + gap);
-    for (int i = 0; i < pw; ++i) image.rect(ox + i, header + ph + 10, ox + i + 1, header + ph + 22, pictures::heat(double(i) / pw));
-    image.text(ox, header + ph + 26, "0", pictures::Colour(0.1f));
-    const std::string top = pictures::format_number(worst);
-    image.text(ox + pw - pictures::Image::text_width(top), header + ph + 26, top, pictures::Colour(0.1f));
-    image.text(gap, header + ph + 26, "slice y = " + pictures::format_number(y), pictures::Colour(0.1f));
-    return image.png();
 }
 
 std::string ply_text(const std::vector<glm::vec3>& p, const std::vector<pictures::Colour>& c) {
@@ -325,14 +189,46 @@ int finish(const RunOptions& o, Setup& s, StageReporter& stages, pp::OutputFiles
     const pp::RemovalRecord& record = r.record;
     std::vector<typename E::Coefficients> kept_probes;
     for (const auto i : kept) kept_probes.push_back(final_probes[i]);
-    const float exposure = exposure_of<E>(probes);
+    const float exposure = pp::display_exposure<E>(probes);
     const auto colours = probe_colours<E>(kept_probes, exposure);
     stages.end();
 
     stages.begin("pictures");
-    const std::string error_curve_png = draw_error_curve(record, n, o.tolerance);
-    const std::string views_png = draw_views(s.scene, s.dense.positions, out.positions, colours);
-    const std::string slices_png = draw_slices<E, C>(s, all, kept, final_probes, r.lattice, neighbours, ms, exposure);
+    const std::string error_curve_png = pictures::error_curve(
+        record, n, o.tolerance, o.criterion,
+        r.validation_error_percent ? *r.validation_error_percent : std::numeric_limits<double>::quiet_NaN()).png();
+    std::vector<glm::vec3> kept_irradiance;
+    for (const auto& c : kept_probes) kept_irradiance.push_back(pp::irradiance<E>(c, glm::dvec3(0, 1, 0)));
+    pictures::LayerViewInput views;
+    views.vertices = &s.scene.vertices;
+    views.triangles = &s.scene.triangles;
+    views.dense = &s.dense.positions;
+    views.kept = &out.positions;
+    views.kept_irradiance = &kept_irradiance;
+    views.exposure = exposure;
+    const std::string views_png = pictures::layer_views(views).png();
+    pictures::SliceInput<E> cut;
+    cut.vertices = &s.scene.vertices;
+    cut.triangles = &s.scene.triangles;
+    cut.box_min = s.volumes[0].min;
+    cut.box_max = s.volumes[0].max;
+    for (const auto& v : s.volumes) {
+        cut.box_min = glm::min(cut.box_min, v.min);
+        cut.box_max = glm::max(cut.box_max, v.max);
+    }
+    cut.positions = &s.dense.positions;
+    cut.dense_probes = &probes;
+    cut.kept_probes = &final_probes;
+    cut.kept = &kept;
+    cut.lattice = r.lattice;
+    cut.neighbours = neighbours;
+    cut.visibility = visibility;
+    cut.metric = ms;
+    cut.exposure = exposure;
+    cut.outside_geometry = [&](const std::vector<glm::vec3>& points) {
+        return outside_geometry(s, points, o.seed + 0x511CE000ull, o.threads);
+    };
+    const std::string slices_png = pictures::slices<E, C>(cut).png();
     stages.end();
 
     stages.begin("viewer");

@@ -41,6 +41,7 @@
 /// radiance(d) = f(d) and irradiance(n) = pi f(n), which is exact for a constant environment.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstddef>
@@ -237,6 +238,22 @@ glm::vec3 irradiance(const typename E::Coefficients& c, const glm::dvec3& n) {
     glm::dvec3 sum(0.0);
     for (int k = 0; k < E::kCount; ++k) sum += (b[k] * E::irradiance_factor(k)) * glm::dvec3(c[k]);
     return glm::vec3(sum);
+}
+
+/// Luminance of linear RGB with the metric's YCoCg weights: Y = (R + 2G + B) / 4.
+inline float luminance(const glm::vec3& c) { return 0.25f * (c.x + 2.0f * c.y + c.z); }
+
+/// A display exposure for a probe set: 1 / the median luminance of its upward (+y) irradiance,
+/// 1 when that is not positive. Shared by the run's pictures and the viewer.
+template <class E>
+float display_exposure(const std::vector<typename E::Coefficients>& probes) {
+    std::vector<float> lum;
+    lum.reserve(probes.size());
+    for (const auto& c : probes) lum.push_back(luminance(irradiance<E>(c, glm::dvec3(0, 1, 0))));
+    if (lum.empty()) return 1.0f;
+    std::nth_element(lum.begin(), lum.begin() + static_cast<std::ptrdiff_t>(lum.size() / 2), lum.end());
+    const float m = lum[lum.size() / 2];
+    return m > 0.0f && std::isfinite(m) ? 1.0f / m : 1.0f;
 }
 
 /// How many leading coefficients the sphere mean reads: E::kMeanCount when the encoding

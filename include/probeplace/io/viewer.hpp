@@ -156,14 +156,7 @@ nlohmann::json page_data(const Run& run) {
         for (const auto& e : irradiance_basis<E>(c)) irr.insert(irr.end(), {e.x, e.y, e.z});
     std::vector<std::uint32_t> step(n, static_cast<std::uint32_t>(n));
     for (std::size_t r = 0; r < record.order.size(); ++r) step[record.order[r]] = static_cast<std::uint32_t>(r);
-    // Exposure: 1 / the median luminance of the probes' upward irradiance, as the run's pictures.
-    std::vector<float> lum;
-    for (const auto& c : probes) {
-        const glm::vec3 e = irradiance<E>(c, glm::dvec3(0, 1, 0));
-        lum.push_back(0.25f * (e.x + 2.0f * e.y + e.z));
-    }
-    std::nth_element(lum.begin(), lum.begin() + static_cast<std::ptrdiff_t>(lum.size() / 2), lum.end());
-    const float exposure = !lum.empty() && lum[lum.size() / 2] > 0.0f ? 1.0f / lum[lum.size() / 2] : 1.0f;
+    const float exposure = display_exposure<E>(probes);  // as the run's pictures
 
     glm::vec3 lo(std::numeric_limits<float>::max()), hi(std::numeric_limits<float>::lowest());
     for (const auto& p : dense.positions) { lo = glm::min(lo, p); hi = glm::max(hi, p); }
